@@ -1,0 +1,1 @@
+pub use autograd; pub use ftfoot; pub use layers;
