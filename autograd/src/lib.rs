@@ -1,1 +1,24 @@
-//! Tensors and tape.
+//! `autograd`: dense CPU tensors, a reverse-mode tape and fast kernels.
+//!
+//! ```
+//! use autograd::{Tape, Tensor};
+//! let tape = Tape::<f64>::new();
+//! let x = tape.leaf(&Tensor::from_vec(vec![1.0, 2.0, 3.0], &[3]).unwrap());
+//! let y = x.mul(&x).unwrap().sum().unwrap(); // y = sum(x^2)
+//! let grads = tape.backward(&y).unwrap();
+//! assert_eq!(grads.get(&x).unwrap().data(), &[2.0, 4.0, 6.0]);
+//! ```
+
+pub mod error;
+pub mod float;
+pub mod gradcheck;
+pub mod ops;
+pub mod shape;
+pub mod tape;
+pub mod tensor;
+
+pub use error::{Error, Result};
+pub use float::Float;
+pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
+pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
+pub use tensor::Tensor;

@@ -1,0 +1,195 @@
+//! The element types a tensor can hold: `f32` for training, `f64` for exact gradient checks.
+
+use std::fmt::{Debug, Display};
+use std::iter::Sum;
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A real floating-point element type. Implemented for `f32` and `f64` only.
+pub trait Float:
+    Copy
+    + Send
+    + Sync
+    + 'static
+    + Default
+    + PartialOrd
+    + Debug
+    + Display
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+    + Sum
+{
+    const ZERO: Self;
+    const ONE: Self;
+    /// NumPy's dtype string for this type in a little-endian `.npy` header.
+    const NPY_DESCR: &'static str;
+    /// Machine epsilon.
+    const EPSILON: Self;
+
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+    fn from_usize(v: usize) -> Self {
+        Self::from_f64(v as f64)
+    }
+    fn exp(self) -> Self;
+    fn ln(self) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn powf(self, p: Self) -> Self;
+    fn tanh(self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn min(self, other: Self) -> Self;
+    fn is_finite(self) -> bool;
+    fn is_nan(self) -> bool;
+    fn to_le_bytes_vec(values: &[Self]) -> Vec<u8>;
+    fn from_le_bytes_slice(bytes: &[u8]) -> Vec<Self>;
+
+    /// `dst (m x n) = alpha * op(a) * op(b) (+ dst if accumulate)` on row-major buffers, where
+    /// `op` transposes when the flag is set; `a` is stored (m x k) or (k x m), `b` (k x n) or (n x k).
+    #[allow(clippy::too_many_arguments)]
+    fn gemm(
+        dst: &mut [Self],
+        a: &[Self],
+        a_transposed: bool,
+        b: &[Self],
+        b_transposed: bool,
+        mkn: (usize, usize, usize),
+        alpha: Self,
+        accumulate: bool,
+        par: faer::Par,
+    );
+}
+
+/// Shared body of the two `gemm` implementations: faer views over our own row-major buffers.
+#[allow(clippy::too_many_arguments)]
+fn faer_gemm<T: faer::traits::ComplexField + Copy>(
+    dst: &mut [T],
+    a: &[T],
+    a_transposed: bool,
+    b: &[T],
+    b_transposed: bool,
+    (m, k, n): (usize, usize, usize),
+    alpha: T,
+    accumulate: bool,
+    par: faer::Par,
+) {
+    use faer::{MatMut, MatRef};
+    let lhs = if a_transposed {
+        MatRef::from_row_major_slice(a, k, m).transpose()
+    } else {
+        MatRef::from_row_major_slice(a, m, k)
+    };
+    let rhs = if b_transposed {
+        MatRef::from_row_major_slice(b, n, k).transpose()
+    } else {
+        MatRef::from_row_major_slice(b, k, n)
+    };
+    let out = MatMut::from_row_major_slice_mut(dst, m, n);
+    let beta = if accumulate {
+        faer::Accum::Add
+    } else {
+        faer::Accum::Replace
+    };
+    faer::linalg::matmul::matmul(out, beta, lhs, rhs, alpha, par);
+}
+
+macro_rules! impl_float {
+    ($t:ty, $descr:expr) => {
+        impl Float for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const NPY_DESCR: &'static str = $descr;
+            const EPSILON: Self = <$t>::EPSILON;
+            #[inline]
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+            #[inline]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline]
+            fn exp(self) -> Self {
+                <$t>::exp(self)
+            }
+            #[inline]
+            fn ln(self) -> Self {
+                <$t>::ln(self)
+            }
+            #[inline]
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            #[inline]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline]
+            fn powf(self, p: Self) -> Self {
+                <$t>::powf(self, p)
+            }
+            #[inline]
+            fn tanh(self) -> Self {
+                <$t>::tanh(self)
+            }
+            #[inline]
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            #[inline]
+            fn min(self, other: Self) -> Self {
+                <$t>::min(self, other)
+            }
+            #[inline]
+            fn is_finite(self) -> bool {
+                <$t>::is_finite(self)
+            }
+            #[inline]
+            fn is_nan(self) -> bool {
+                <$t>::is_nan(self)
+            }
+            fn to_le_bytes_vec(values: &[Self]) -> Vec<u8> {
+                values.iter().flat_map(|v| v.to_le_bytes()).collect()
+            }
+            fn from_le_bytes_slice(bytes: &[u8]) -> Vec<Self> {
+                const W: usize = std::mem::size_of::<$t>();
+                bytes
+                    .chunks_exact(W)
+                    .map(|c| <$t>::from_le_bytes(c.try_into().expect("chunk of element width")))
+                    .collect()
+            }
+            fn gemm(
+                dst: &mut [Self],
+                a: &[Self],
+                a_transposed: bool,
+                b: &[Self],
+                b_transposed: bool,
+                mkn: (usize, usize, usize),
+                alpha: Self,
+                accumulate: bool,
+                par: faer::Par,
+            ) {
+                faer_gemm(
+                    dst,
+                    a,
+                    a_transposed,
+                    b,
+                    b_transposed,
+                    mkn,
+                    alpha,
+                    accumulate,
+                    par,
+                )
+            }
+        }
+    };
+}
+
+impl_float!(f32, "<f4");
+impl_float!(f64, "<f8");

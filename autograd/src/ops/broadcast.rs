@@ -1,0 +1,227 @@
+//! Binary elementwise ops with full NumPy broadcasting, and the one place where a gradient is
+//! summed back to the shape of a broadcast operand (`reduce_to_shape`).
+
+use rayon::prelude::*;
+
+use crate::ops::{CHUNK, PARALLEL_MIN};
+use crate::shape::{broadcast_shapes, broadcast_strides, coalesce, numel, strides};
+use crate::tape::{needs_grad, record};
+use crate::{Error, Float, Result, Tensor};
+
+/// `out[i] = f(a[i'], b[i''])` over the broadcast of `a_shape` and `b_shape` (= `out_shape`).
+pub fn binary_kernel<T: Float>(
+    a: &[T],
+    a_shape: &[usize],
+    b: &[T],
+    b_shape: &[usize],
+    out_shape: &[usize],
+    f: impl Fn(T, T) -> T + Sync,
+) -> Vec<T> {
+    let n = numel(out_shape);
+    let mut out = vec![T::ZERO; n];
+    if a_shape == out_shape && b_shape == out_shape {
+        if n >= PARALLEL_MIN {
+            out.par_chunks_mut(CHUNK)
+                .zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)))
+                .for_each(|(o, (a, b))| {
+                    for i in 0..o.len() {
+                        o[i] = f(a[i], b[i]);
+                    }
+                });
+        } else {
+            for i in 0..n {
+                out[i] = f(a[i], b[i]);
+            }
+        }
+        return out;
+    }
+    let sa = broadcast_strides(a_shape, out_shape);
+    let sb = broadcast_strides(b_shape, out_shape);
+    let (dims, st) = coalesce(out_shape, &[sa, sb, strides(out_shape)]);
+    let inner = *dims.last().unwrap();
+    let (ia, ib) = (st[0][dims.len() - 1], st[1][dims.len() - 1]);
+    let row = |r: usize, o: &mut [T]| {
+        let (oa, ob) = row_offsets(r, &dims, &st[0], &st[1]);
+        for (j, o) in o.iter_mut().enumerate() {
+            *o = f(a[oa + j * ia], b[ob + j * ib]);
+        }
+    };
+    let rows_per_task = (CHUNK / inner).max(1);
+    if n >= PARALLEL_MIN {
+        out.par_chunks_mut(inner * rows_per_task)
+            .enumerate()
+            .for_each(|(t, block)| {
+                for (k, o) in block.chunks_mut(inner).enumerate() {
+                    row(t * rows_per_task + k, o);
+                }
+            });
+    } else {
+        for (r, o) in out.chunks_mut(inner).enumerate() {
+            row(r, o);
+        }
+    }
+    out
+}
+
+/// Offsets into two operands of the start of row `r` (all axes but the last of `dims`).
+fn row_offsets(mut r: usize, dims: &[usize], sa: &[usize], sb: &[usize]) -> (usize, usize) {
+    let (mut oa, mut ob) = (0, 0);
+    for d in (0..dims.len() - 1).rev() {
+        let i = r % dims[d];
+        r /= dims[d];
+        oa += i * sa[d];
+        ob += i * sb[d];
+    }
+    (oa, ob)
+}
+
+/// Sums `g` (of shape `g_shape`) over the axes along which `target` was broadcast to reach
+/// `g_shape`, giving a buffer of `target`'s size. Every broadcasting op's backward uses this.
+pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize]) -> Vec<T> {
+    if g_shape == target {
+        return g;
+    }
+    let n_target = numel(target);
+    let st = broadcast_strides(target, g_shape);
+    let (dims, st) = coalesce(g_shape, &[st, strides(g_shape)]);
+    let inner = *dims.last().unwrap();
+    let it = st[0][dims.len() - 1];
+    let rows = g.len() / inner;
+    let accumulate = |acc: &mut [T], rows: std::ops::Range<usize>| {
+        for r in rows {
+            let (ot, og) = row_offsets(r, &dims, &st[0], &st[1]);
+            let src = &g[og..og + inner];
+            if it == 0 {
+                acc[ot] += src.iter().copied().sum::<T>();
+            } else {
+                for (j, &v) in src.iter().enumerate() {
+                    acc[ot + j * it] += v;
+                }
+            }
+        }
+    };
+    if g.len() >= PARALLEL_MIN && n_target * 8 <= g.len() {
+        let tasks = rayon::current_num_threads() * 4;
+        let per = rows.div_ceil(tasks);
+        let partials: Vec<Vec<T>> = (0..tasks)
+            .into_par_iter()
+            .map(|t| {
+                let mut acc = vec![T::ZERO; n_target];
+                accumulate(&mut acc, (t * per).min(rows)..((t + 1) * per).min(rows));
+                acc
+            })
+            .collect();
+        let mut total = vec![T::ZERO; n_target];
+        for p in partials {
+            total.iter_mut().zip(p).for_each(|(t, v)| *t += v);
+        }
+        total
+    } else {
+        let mut acc = vec![T::ZERO; n_target];
+        accumulate(&mut acc, 0..rows);
+        acc
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Binary {
+    Add,
+    Sub,
+    Mul,
+    Div,
+}
+
+impl<T: Float> Tensor<T> {
+    fn binary(&self, other: &Tensor<T>, kind: Binary) -> Result<Tensor<T>> {
+        let op = match kind {
+            Binary::Add => "add",
+            Binary::Sub => "sub",
+            Binary::Mul => "mul",
+            Binary::Div => "div",
+        };
+        let out_shape = broadcast_shapes(op, self.shape(), other.shape())?;
+        let f = match kind {
+            Binary::Add => |a, b| a + b,
+            Binary::Sub => |a, b| a - b,
+            Binary::Mul => |a, b| a * b,
+            Binary::Div => |a: T, b: T| a / b,
+        };
+        let (a, b) = (self.data(), other.data());
+        let y = binary_kernel(a, self.shape(), b, other.shape(), &out_shape, f);
+        let y = Tensor::from_parts(y, out_shape.clone());
+        if !needs_grad(&[self, other]) {
+            return Ok(y);
+        }
+        let (a, b) = (self.detach(), other.detach());
+        let y_saved = y.detach();
+        record(op, y, &[self, other], move |g, needs| {
+            let sa = a.shape();
+            let sb = b.shape();
+            let with = |g: &[T], t: &Tensor<T>, f: fn(T, T) -> T| {
+                binary_kernel(g, &out_shape, t.data(), t.shape(), &out_shape, f)
+            };
+            let (ga, gb) = match kind {
+                Binary::Add => (needs[0].then(|| g.clone()), needs[1].then(|| g.clone())),
+                Binary::Sub => (
+                    needs[0].then(|| g.clone()),
+                    needs[1].then(|| g.iter().map(|v| -*v).collect()),
+                ),
+                Binary::Mul => (
+                    needs[0].then(|| with(&g, &b, |g, b| g * b)),
+                    needs[1].then(|| with(&g, &a, |g, a| g * a)),
+                ),
+                Binary::Div => {
+                    let gb = needs[1].then(|| {
+                        // d(a/b)/db = -y / b, with y = a / b already computed in forward.
+                        let gy = with(&g, &y_saved, |g, y| g * y);
+                        binary_kernel(&gy, &out_shape, b.data(), sb, &out_shape, |gy, b| -gy / b)
+                    });
+                    (needs[0].then(|| with(&g, &b, |g, b| g / b)), gb)
+                }
+            };
+            vec![
+                ga.map(|g| reduce_to_shape(g, &out_shape, sa)),
+                gb.map(|g| reduce_to_shape(g, &out_shape, sb)),
+            ]
+        })
+    }
+
+    /// `self + other` with NumPy broadcasting.
+    pub fn add(&self, other: &Tensor<T>) -> Result<Tensor<T>> {
+        self.binary(other, Binary::Add)
+    }
+
+    /// `self - other` with NumPy broadcasting.
+    pub fn sub(&self, other: &Tensor<T>) -> Result<Tensor<T>> {
+        self.binary(other, Binary::Sub)
+    }
+
+    /// `self * other` elementwise with NumPy broadcasting.
+    pub fn mul(&self, other: &Tensor<T>) -> Result<Tensor<T>> {
+        self.binary(other, Binary::Mul)
+    }
+
+    /// `self / other` elementwise with NumPy broadcasting.
+    pub fn div(&self, other: &Tensor<T>) -> Result<Tensor<T>> {
+        self.binary(other, Binary::Div)
+    }
+
+    /// The values repeated along new leading axes and size-1 axes to reach `shape`.
+    pub fn broadcast_to(&self, shape: &[usize]) -> Result<Tensor<T>> {
+        let out = broadcast_shapes("broadcast_to", self.shape(), shape)?;
+        if out != shape {
+            return Err(Error::ShapeMismatch {
+                op: "broadcast_to",
+                lhs: self.shape().to_vec(),
+                rhs: shape.to_vec(),
+            });
+        }
+        let zero = [T::ZERO];
+        let y = binary_kernel(self.data(), self.shape(), &zero, &[], shape, |a, _| a);
+        let y = Tensor::from_parts(y, out.clone());
+        let own = self.shape().to_vec();
+        record("broadcast_to", y, &[self], move |g, _| {
+            vec![Some(reduce_to_shape(g, &out, &own))]
+        })
+    }
+}

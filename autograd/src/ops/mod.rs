@@ -1,0 +1,54 @@
+//! Ops: one file per family, each with its forward kernel, its backward and its tests.
+//! See README.md in this folder for the convention.
+
+pub mod broadcast;
+pub mod elementwise;
+pub mod matmul;
+pub mod reduce;
+
+use rayon::prelude::*;
+
+/// Tensors with at least this many elements are processed in parallel.
+pub(crate) const PARALLEL_MIN: usize = 1 << 15;
+/// Elements per parallel work item: large enough to amortise scheduling, small enough to balance.
+pub(crate) const CHUNK: usize = 1 << 14;
+
+/// `f` applied to every element, in parallel for large inputs.
+pub(crate) fn map<T: Copy + Send + Sync, U: Copy + Send + Sync + Default>(
+    x: &[T],
+    f: impl Fn(T) -> U + Sync,
+) -> Vec<U> {
+    let mut out = vec![U::default(); x.len()];
+    if x.len() >= PARALLEL_MIN {
+        out.par_chunks_mut(CHUNK)
+            .zip(x.par_chunks(CHUNK))
+            .for_each(|(o, x)| o.iter_mut().zip(x).for_each(|(o, &x)| *o = f(x)));
+    } else {
+        out.iter_mut().zip(x).for_each(|(o, &x)| *o = f(x));
+    }
+    out
+}
+
+/// `y[i] = f(y[i], a[i], b[i])` in place, in parallel for large inputs (used by backward rules
+/// that reuse the incoming gradient buffer).
+pub(crate) fn update_with2<T: Copy + Send + Sync>(
+    y: &mut [T],
+    a: &[T],
+    b: &[T],
+    f: impl Fn(T, T, T) -> T + Sync,
+) {
+    if y.len() >= PARALLEL_MIN {
+        y.par_chunks_mut(CHUNK)
+            .zip(a.par_chunks(CHUNK))
+            .zip(b.par_chunks(CHUNK))
+            .for_each(|((y, a), b)| {
+                for i in 0..y.len() {
+                    y[i] = f(y[i], a[i], b[i]);
+                }
+            });
+    } else {
+        for i in 0..y.len() {
+            y[i] = f(y[i], a[i], b[i]);
+        }
+    }
+}

@@ -1,0 +1,426 @@
+//! The tape: a list of recorded ops in creation order, which is also a topological order, so
+//! `backward` is one reverse loop. Each node keeps the closure that maps the gradient of its
+//! output to the gradients of its inputs; the closure owns exactly what backward needs and is
+//! dropped once it has run.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, Weak};
+
+use crate::tensor::Tensor;
+use crate::{Error, Float, Result};
+
+/// Maps the gradient of an op's output (owned, so it can be reused in place) and the flags of
+/// which inputs need a gradient to one optional gradient per input, each of its input's length.
+pub type BackwardFn<T> = Box<dyn FnOnce(Vec<T>, &[bool]) -> Vec<Option<Vec<T>>> + Send>;
+
+/// Identifies a trainable parameter across steps, so gradients can be looked up by parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ParamId(u64);
+
+impl ParamId {
+    /// A process-wide unique id.
+    pub fn fresh() -> Self {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        ParamId(NEXT.fetch_add(1, Ordering::Relaxed))
+    }
+}
+
+struct Node<T: Float> {
+    op: &'static str,
+    /// Tape position of each input, `None` for inputs that need no gradient.
+    inputs: Vec<Option<usize>>,
+    /// `None` for leaves; taken (and freed) when backward runs it.
+    backward: Option<BackwardFn<T>>,
+    consumed: bool,
+    shape: Vec<usize>,
+}
+
+struct TapeState<T: Float> {
+    nodes: Vec<Node<T>>,
+    recording: bool,
+    generation: u64,
+    params: HashMap<ParamId, Tensor<T>>,
+}
+
+/// A recording of ops for reverse-mode differentiation. Cheap to clone (shared handle).
+#[derive(Clone)]
+pub struct Tape<T: Float> {
+    state: Arc<Mutex<TapeState<T>>>,
+}
+
+/// Where a tensor sits on a tape. The link is weak so that tensors saved inside backward
+/// closures can never keep their own tape alive (no reference cycles).
+#[derive(Clone)]
+pub(crate) struct NodeRef<T: Float> {
+    tape: Weak<Mutex<TapeState<T>>>,
+    id: usize,
+    generation: u64,
+}
+
+impl<T: Float> NodeRef<T> {
+    fn tape(&self) -> Option<Tape<T>> {
+        self.tape.upgrade().map(|state| Tape { state })
+    }
+
+    fn on(&self, tape: &Tape<T>) -> bool {
+        std::ptr::eq(self.tape.as_ptr(), Arc::as_ptr(&tape.state))
+    }
+}
+
+impl<T: Float> Default for Tape<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Float> Tape<T> {
+    pub fn new() -> Self {
+        Tape {
+            state: Arc::new(Mutex::new(TapeState {
+                nodes: Vec::new(),
+                recording: true,
+                generation: 0,
+                params: HashMap::new(),
+            })),
+        }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, TapeState<T>> {
+        self.state
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    fn same(&self, other: &Tape<T>) -> bool {
+        Arc::ptr_eq(&self.state, &other.state)
+    }
+
+    /// Whether ops on tracked tensors are being recorded now.
+    pub fn is_recording(&self) -> bool {
+        self.lock().recording
+    }
+
+    /// Stops recording until the guard is dropped: inside, ops cost no tape memory and their
+    /// results carry no gradient (PyTorch's `torch.no_grad()`).
+    pub fn no_grad(&self) -> NoGradGuard<T> {
+        let mut s = self.lock();
+        let was = s.recording;
+        s.recording = false;
+        NoGradGuard {
+            tape: self.clone(),
+            was,
+        }
+    }
+
+    /// Number of recorded nodes (leaves included).
+    pub fn len(&self) -> usize {
+        self.lock().nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Forgets everything recorded so the tape can be reused for the next step. Tensors recorded
+    /// before are refused by later ops (`Error::StaleTensor`).
+    pub fn clear(&self) {
+        let mut s = self.lock();
+        s.nodes.clear();
+        s.params.clear();
+        s.generation += 1;
+    }
+
+    /// A leaf that requires a gradient, holding the values of `t`. While not recording, the
+    /// values are returned untracked.
+    pub fn leaf(&self, t: &Tensor<T>) -> Tensor<T> {
+        let mut s = self.lock();
+        if !s.recording {
+            return t.detach();
+        }
+        let node = Self::push(&mut s, self, "leaf", Vec::new(), None, t.shape().to_vec());
+        t.detach().with_node(Some(node))
+    }
+
+    /// The leaf standing for parameter `id` in this recording: the first call records it, later
+    /// calls in the same recording return the same node, so a parameter used twice gets one
+    /// accumulated gradient. While not recording, the values are returned untracked.
+    pub fn param(&self, id: ParamId, value: &Tensor<T>) -> Tensor<T> {
+        if let Some(t) = self.lock().params.get(&id) {
+            return t.clone();
+        }
+        let leaf = self.leaf(value);
+        if leaf.is_tracked() {
+            self.lock().params.insert(id, leaf.clone());
+        }
+        leaf
+    }
+
+    fn push(
+        s: &mut TapeState<T>,
+        tape: &Tape<T>,
+        op: &'static str,
+        inputs: Vec<Option<usize>>,
+        backward: Option<BackwardFn<T>>,
+        shape: Vec<usize>,
+    ) -> NodeRef<T> {
+        let id = s.nodes.len();
+        s.nodes.push(Node {
+            op,
+            inputs,
+            backward,
+            consumed: false,
+            shape,
+        });
+        NodeRef {
+            tape: Arc::downgrade(&tape.state),
+            id,
+            generation: s.generation,
+        }
+    }
+
+    /// Runs backward from the scalar `root` and returns the gradient of every leaf it reaches.
+    /// The closures on the way are consumed and freed.
+    pub fn backward(&self, root: &Tensor<T>) -> Result<Gradients<T>> {
+        let node = root.node.as_ref().ok_or_else(|| Error::Backward {
+            message: "the tensor is not recorded on a tape (no input requires a gradient)".into(),
+        })?;
+        if !node.on(self) {
+            return Err(Error::TapeMismatch { op: "backward" });
+        }
+        if root.numel() != 1 {
+            return Err(Error::Backward {
+                message: format!(
+                    "backward needs a single value, got shape {:?}",
+                    root.shape()
+                ),
+            });
+        }
+        let mut s = self.lock();
+        if node.generation != s.generation {
+            return Err(Error::StaleTensor { op: "backward" });
+        }
+        let mut grads: Vec<Option<Vec<T>>> = (0..=node.id).map(|_| None).collect();
+        grads[node.id] = Some(vec![T::ONE]);
+        let mut leaves = HashMap::new();
+        for id in (0..=node.id).rev() {
+            let Some(g) = grads[id].take() else { continue };
+            let n = &mut s.nodes[id];
+            if n.inputs.is_empty() && n.backward.is_none() && !n.consumed {
+                leaves.insert(id, Tensor::from_parts(g, n.shape.clone()));
+                continue;
+            }
+            let f = n.backward.take().ok_or(Error::GraphConsumed { op: n.op })?;
+            n.consumed = true;
+            let needs: Vec<bool> = n.inputs.iter().map(Option::is_some).collect();
+            let inputs = n.inputs.clone();
+            let op = n.op;
+            for (input, grad) in inputs.into_iter().zip(f(g, &needs)) {
+                let (Some(pid), Some(grad)) = (input, grad) else {
+                    continue;
+                };
+                assert_eq!(
+                    grad.len(),
+                    crate::shape::numel(&s.nodes[pid].shape),
+                    "backward of `{op}` returned a gradient of the wrong length"
+                );
+                match &mut grads[pid] {
+                    Some(acc) => add_into(acc, &grad),
+                    slot => *slot = Some(grad),
+                }
+            }
+        }
+        let params = s
+            .params
+            .iter()
+            .filter_map(|(pid, t)| t.node.as_ref().map(|n| (*pid, n.id)))
+            .collect();
+        Ok(Gradients {
+            tape: self.clone(),
+            generation: s.generation,
+            leaves,
+            params,
+        })
+    }
+}
+
+fn add_into<T: Float>(acc: &mut [T], g: &[T]) {
+    use rayon::prelude::*;
+    if acc.len() >= crate::ops::PARALLEL_MIN {
+        acc.par_chunks_mut(crate::ops::CHUNK)
+            .zip(g.par_chunks(crate::ops::CHUNK))
+            .for_each(|(a, b)| a.iter_mut().zip(b).for_each(|(x, y)| *x += *y));
+    } else {
+        acc.iter_mut().zip(g).for_each(|(x, y)| *x += *y);
+    }
+}
+
+/// Restores recording when dropped.
+pub struct NoGradGuard<T: Float> {
+    tape: Tape<T>,
+    was: bool,
+}
+
+impl<T: Float> Drop for NoGradGuard<T> {
+    fn drop(&mut self) {
+        self.tape.lock().recording = self.was;
+    }
+}
+
+/// Gradients of the leaves one `backward` reached. Leaves it did not reach have none.
+pub struct Gradients<T: Float> {
+    tape: Tape<T>,
+    generation: u64,
+    leaves: HashMap<usize, Tensor<T>>,
+    params: HashMap<ParamId, usize>,
+}
+
+impl<T: Float> Gradients<T> {
+    /// The gradient of a leaf made by `Tape::leaf` or `Tape::param`.
+    pub fn get(&self, leaf: &Tensor<T>) -> Option<&Tensor<T>> {
+        let n = leaf.node.as_ref()?;
+        if !n.on(&self.tape) || n.generation != self.generation {
+            return None;
+        }
+        self.leaves.get(&n.id)
+    }
+
+    /// The gradient of the parameter recorded under `id`.
+    pub fn param(&self, id: ParamId) -> Option<&Tensor<T>> {
+        self.params.get(&id).and_then(|n| self.leaves.get(n))
+    }
+
+    /// Every parameter gradient, by id.
+    pub fn params(&self) -> impl Iterator<Item = (ParamId, &Tensor<T>)> {
+        self.params
+            .iter()
+            .filter_map(|(pid, n)| self.leaves.get(n).map(|g| (*pid, g)))
+    }
+}
+
+/// Records an op: if some input is tracked on a recording tape, the output gets a node whose
+/// backward is `backward`; otherwise `backward` is dropped unused and nothing is recorded.
+pub(crate) fn record<T: Float>(
+    op: &'static str,
+    output: Tensor<T>,
+    inputs: &[&Tensor<T>],
+    backward: impl FnOnce(Vec<T>, &[bool]) -> Vec<Option<Vec<T>>> + Send + 'static,
+) -> Result<Tensor<T>> {
+    let Some(tape) = tape_of(op, inputs)? else {
+        return Ok(output);
+    };
+    let mut s = tape.lock();
+    if !s.recording {
+        return Ok(output);
+    }
+    let mut ids = Vec::with_capacity(inputs.len());
+    for t in inputs {
+        ids.push(match &t.node {
+            Some(n) if n.generation != s.generation => return Err(Error::StaleTensor { op }),
+            Some(n) => Some(n.id),
+            None => None,
+        });
+    }
+    let shape = output.shape().to_vec();
+    let node = Tape::push(&mut s, &tape, op, ids, Some(Box::new(backward)), shape);
+    Ok(output.with_node(Some(node)))
+}
+
+/// Whether recording `inputs` would record anything: lets an op skip saving state for backward.
+pub(crate) fn needs_grad<T: Float>(inputs: &[&Tensor<T>]) -> bool {
+    inputs.iter().any(|t| {
+        t.node
+            .as_ref()
+            .and_then(NodeRef::tape)
+            .is_some_and(|tape| tape.is_recording())
+    })
+}
+
+/// The one tape the tracked inputs share, or an error if they come from several.
+fn tape_of<T: Float>(op: &'static str, inputs: &[&Tensor<T>]) -> Result<Option<Tape<T>>> {
+    let mut found: Option<Tape<T>> = None;
+    for t in inputs {
+        if let Some(n) = &t.node {
+            let tape = n.tape().ok_or(Error::StaleTensor { op })?;
+            match &found {
+                Some(f) if !f.same(&tape) => return Err(Error::TapeMismatch { op }),
+                Some(_) => {}
+                None => found = Some(tape),
+            }
+        }
+    }
+    Ok(found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(v: &[f64], s: &[usize]) -> Tensor<f64> {
+        Tensor::from_vec(v.to_vec(), s).unwrap()
+    }
+
+    #[test]
+    fn gradients_accumulate_where_a_value_is_used_twice() {
+        let tape = Tape::new();
+        let x = tape.leaf(&t(&[1.0, -2.0], &[2]));
+        // y = sum(x * x + x) -> dy/dx = 2x + 1
+        let y = x.mul(&x).unwrap().add(&x).unwrap().sum().unwrap();
+        let g = tape.backward(&y).unwrap();
+        assert_eq!(g.get(&x).unwrap().data(), &[3.0, -3.0]);
+    }
+
+    #[test]
+    fn no_grad_records_nothing_and_detach_stops_gradients() {
+        let tape = Tape::new();
+        let x = tape.leaf(&t(&[1.0, 2.0], &[2]));
+        {
+            let _g = tape.no_grad();
+            let y = x.exp().unwrap();
+            assert!(!y.is_tracked());
+        }
+        assert_eq!(tape.len(), 1);
+        let y = x.mul(&x.detach()).unwrap().sum().unwrap(); // d/dx = x (detached factor is a constant)
+        let g = tape.backward(&y).unwrap();
+        assert_eq!(g.get(&x).unwrap().data(), &[1.0, 2.0]);
+    }
+
+    #[test]
+    fn params_share_one_node_and_tape_clears() {
+        let tape = Tape::new();
+        let id = ParamId::fresh();
+        let w = t(&[3.0], &[1]);
+        let a = tape.param(id, &w);
+        let b = tape.param(id, &w);
+        let y = a.mul(&b).unwrap().sum().unwrap(); // w^2 -> 2w
+        let g = tape.backward(&y).unwrap();
+        assert_eq!(g.param(id).unwrap().data(), &[6.0]);
+        assert!(matches!(
+            tape.backward(&y),
+            Err(Error::GraphConsumed { .. })
+        ));
+        tape.clear();
+        assert!(tape.is_empty());
+        assert!(matches!(a.exp(), Err(Error::StaleTensor { .. })));
+    }
+
+    #[test]
+    fn mixing_tapes_and_non_scalar_roots_are_errors() {
+        let (t1, t2) = (Tape::new(), Tape::new());
+        let a = t1.leaf(&t(&[1.0], &[1]));
+        let b = t2.leaf(&t(&[1.0], &[1]));
+        assert!(matches!(a.add(&b), Err(Error::TapeMismatch { .. })));
+        let v = a.mul_scalar(2.0).unwrap().broadcast_to(&[3]).unwrap();
+        assert!(matches!(t1.backward(&v), Err(Error::Backward { .. })));
+    }
+
+    #[test]
+    fn dropping_the_tape_frees_it_even_with_saved_tensors() {
+        let tape = Tape::new();
+        let x = tape.leaf(&t(&[1.0, 2.0], &[2]));
+        let _y = x.mul(&x).unwrap();
+        let weak = Arc::downgrade(&tape.state);
+        drop(tape);
+        assert!(weak.upgrade().is_none());
+    }
+}
