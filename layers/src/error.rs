@@ -1,0 +1,56 @@
+//! The crate's error type: tensor errors from `autograd`, plus what can go wrong with
+//! module configuration, optimizers and checkpoint files.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Tensor(#[from] autograd::Error),
+    /// A module built or called with arguments that do not fit together.
+    #[error("{module}: {message}")]
+    Config {
+        module: &'static str,
+        message: String,
+    },
+    /// A checkpoint whose entries do not match the module: every problem is listed.
+    #[error("{path}: checkpoint does not match the module:\n{}", .problems.join("\n"))]
+    CheckpointMismatch {
+        path: PathBuf,
+        problems: Vec<String>,
+    },
+    /// A file that cannot be read or written as a checkpoint.
+    #[error("{path}: {message}")]
+    File { path: PathBuf, message: String },
+    /// An optimizer or schedule asked to do something inconsistent.
+    #[error("{optimizer}: {message}")]
+    Optimizer {
+        optimizer: &'static str,
+        message: String,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    pub(crate) fn config(module: &'static str, message: impl Into<String>) -> Self {
+        Error::Config {
+            module,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn file(path: &std::path::Path, message: impl Into<String>) -> Self {
+        Error::File {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn optimizer(optimizer: &'static str, message: impl Into<String>) -> Self {
+        Error::Optimizer {
+            optimizer,
+            message: message.into(),
+        }
+    }
+}
