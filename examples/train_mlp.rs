@@ -22,9 +22,15 @@ fn main() -> autograd::Result<()> {
     let scale1 = (2.0 / d as f64).sqrt();
     let scale2 = (1.0 / h as f64).sqrt();
     let mut params = vec![
-        (ParamId::fresh(), Tensor::<f32>::normal(&[d, h], 0.0, scale1, 3)),
+        (
+            ParamId::fresh(),
+            Tensor::<f32>::normal(&[d, h], 0.0, scale1, 3),
+        ),
         (ParamId::fresh(), Tensor::<f32>::zeros(&[1, h])),
-        (ParamId::fresh(), Tensor::<f32>::normal(&[h, 1], 0.0, scale2, 4)),
+        (
+            ParamId::fresh(),
+            Tensor::<f32>::normal(&[h, 1], 0.0, scale2, 4),
+        ),
         (ParamId::fresh(), Tensor::<f32>::zeros(&[1, 1])),
     ];
     let lr = 0.1f32;
