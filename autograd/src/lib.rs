@@ -12,6 +12,7 @@
 pub mod error;
 pub mod float;
 pub mod gradcheck;
+pub mod npy;
 pub mod ops;
 pub mod shape;
 pub mod tape;
