@@ -21,5 +21,6 @@ pub mod tensor;
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
+pub use ops::loss::{BceOptions, CrossEntropyOptions, Reduction};
 pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
 pub use tensor::Tensor;

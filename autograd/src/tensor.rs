@@ -55,6 +55,17 @@ impl<T: Float> Tensor<T> {
         }
     }
 
+    /// The same storage under another shape with the same element count: no copy, untracked
+    /// (reshape records its own node on top).
+    pub(crate) fn share_with_shape(&self, shape: Vec<usize>) -> Self {
+        debug_assert_eq!(self.data.len(), numel(&shape));
+        Tensor {
+            data: Arc::clone(&self.data),
+            shape,
+            node: None,
+        }
+    }
+
     pub(crate) fn with_node(mut self, node: Option<NodeRef<T>>) -> Self {
         self.node = node;
         self

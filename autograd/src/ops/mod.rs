@@ -3,8 +3,11 @@
 
 pub mod broadcast;
 pub mod elementwise;
+pub mod loss;
 pub mod matmul;
 pub mod reduce;
+pub mod shape;
+pub mod softmax;
 
 use rayon::prelude::*;
 
