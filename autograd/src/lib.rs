@@ -12,6 +12,7 @@
 pub mod error;
 pub mod float;
 pub mod gradcheck;
+pub mod npy;
 pub mod ops;
 pub mod shape;
 pub mod tape;
@@ -20,5 +21,6 @@ pub mod tensor;
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
+pub use ops::loss::{BceOptions, CrossEntropyOptions, Reduction};
 pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
 pub use tensor::Tensor;
