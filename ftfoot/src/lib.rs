@@ -1,2 +1,3 @@
 //! Follow the Footprints.
 pub mod eval;
+pub mod loss;
