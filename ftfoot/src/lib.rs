@@ -1,1 +1,2 @@
 //! Follow the Footprints.
+pub mod world;

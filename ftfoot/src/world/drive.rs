@@ -1,0 +1,358 @@
+//! The platform drives: A* routes on its own ground truth between seeded waypoints, smoothed
+//! and followed at cruise speed, sampled at 10 Hz into LiDAR poses.
+//!
+//! Routes keep a margin from every cell the platform cannot cross (half its width plus a
+//! buffer), so the driven path and the footprints ahead of it stay on passable ground.
+
+use super::classes::Class;
+use super::noise::hash2;
+use super::platform::Platform;
+use super::scene::World;
+use super::traversability::Traversability;
+use super::WorldError;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Frame period, seconds (10 Hz).
+pub const FRAME_DT: f32 = 0.1;
+
+/// A recorded drive.
+#[derive(Clone, Debug)]
+pub struct Drive {
+    /// LiDAR pose per frame (LiDAR frame to world).
+    pub poses: Vec<Isometry3<f32>>,
+    /// Ground position (x, y) per frame.
+    pub path: Vec<[f32; 2]>,
+    /// The waypoints visited, in order.
+    pub waypoints: Vec<[f32; 2]>,
+}
+
+/// How far routes stay from blocked cells, metres.
+pub fn route_margin(platform: &Platform) -> f32 {
+    (0.5 * platform.width + 0.3).max(0.6)
+}
+
+/// Plan and drive `frames` frames for `trav`'s platform, LiDAR `lidar_height` above ground.
+pub fn drive(
+    world: &World,
+    trav: &Traversability,
+    lidar_height: f32,
+    frames: usize,
+    seed: u64,
+) -> Result<Drive, WorldError> {
+    let platform = &trav.platform;
+    let planner = Planner::new(world, trav);
+    let mut rng = ChaCha8Rng::seed_from_u64(hash2(seed, 0xD21E, platform.kind as i64));
+    let step = platform.speed * FRAME_DT;
+    let needed = frames as f32 * step + 2.0;
+    let no_route = |reason: String| WorldError::NoRoute {
+        platform: platform.kind.name(),
+        reason,
+    };
+
+    let start = planner
+        .pick_start(&mut rng)
+        .ok_or_else(|| no_route("no open start area in the map centre".into()))?;
+    let mut route = vec![planner.position(start)];
+    let mut waypoints = vec![planner.position(start)];
+    let mut here = start;
+    let mut length = 0.0;
+    let mut failures = 0;
+    while length < needed {
+        let goal = planner.pick_goal(here, &mut rng);
+        match goal.and_then(|g| planner.astar(here, g).map(|p| (g, p))) {
+            Some((goal, leg)) => {
+                for &node in &leg[1..] {
+                    let p = planner.position(node);
+                    let last = route[route.len() - 1];
+                    length += ((p[0] - last[0]).powi(2) + (p[1] - last[1]).powi(2)).sqrt();
+                    route.push(p);
+                }
+                waypoints.push(planner.position(goal));
+                here = goal;
+            }
+            None => {
+                failures += 1;
+                if failures > 200 {
+                    return Err(no_route(format!(
+                        "found only {length:.0} m of the {needed:.0} m needed"
+                    )));
+                }
+            }
+        }
+    }
+    let smooth = smooth_route(&route, trav, &planner.clearance, planner.margin);
+    let path = resample(&smooth, step, frames);
+    let headings = headings(&path);
+    let poses = path
+        .iter()
+        .zip(&headings)
+        .map(|(p, &yaw)| vehicle_pose(world, platform, lidar_height, p[0], p[1], yaw))
+        .collect();
+    Ok(Drive {
+        poses,
+        path,
+        waypoints,
+    })
+}
+
+/// A* on a coarse lattice of vertices with enough clearance.
+struct Planner<'a> {
+    world: &'a World,
+    trav: &'a Traversability,
+    clearance: Vec<f32>,
+    margin: f32,
+    stride: usize,
+    nx: usize,
+    ny: usize,
+    free: Vec<bool>,
+}
+
+#[derive(PartialEq)]
+struct Open(f32, usize);
+impl Eq for Open {}
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on f, ties broken by node index for determinism.
+        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+    }
+}
+
+impl<'a> Planner<'a> {
+    fn new(world: &'a World, trav: &'a Traversability) -> Self {
+        let clearance = trav.clearance();
+        let margin = route_margin(&trav.platform);
+        let stride = ((0.2 / trav.cell).round() as usize).max(1);
+        let (nx, ny) = ((trav.nx - 1) / stride + 1, (trav.ny - 1) / stride + 1);
+        // A lattice edge passes within half an edge of its nodes: require that much extra.
+        let need = margin + 0.75 * stride as f32 * trav.cell;
+        let free = (0..nx * ny)
+            .map(|n| clearance[Self::fine(trav, stride, nx, n)] >= need)
+            .collect();
+        Planner {
+            world,
+            trav,
+            clearance,
+            margin,
+            stride,
+            nx,
+            ny,
+            free,
+        }
+    }
+
+    fn fine(trav: &Traversability, stride: usize, nx: usize, n: usize) -> usize {
+        (n / nx) * stride * trav.nx + (n % nx) * stride
+    }
+
+    fn position(&self, n: usize) -> [f32; 2] {
+        let s = self.stride as f32 * self.trav.cell;
+        [(n % self.nx) as f32 * s, (n / self.nx) as f32 * s]
+    }
+
+    fn size(&self) -> f32 {
+        (self.nx - 1) as f32 * self.stride as f32 * self.trav.cell
+    }
+
+    fn random_node(&self, rng: &mut ChaCha8Rng, lo: f32, hi: f32) -> usize {
+        let s = self.stride as f32 * self.trav.cell;
+        let x = (rng.gen_range(lo..hi) * self.size() / s) as usize;
+        let y = (rng.gen_range(lo..hi) * self.size() / s) as usize;
+        y.min(self.ny - 1) * self.nx + x.min(self.nx - 1)
+    }
+
+    fn pick_start(&self, rng: &mut ChaCha8Rng) -> Option<usize> {
+        (0..2000)
+            .map(|_| self.random_node(rng, 0.35, 0.65))
+            .find(|&n| self.free[n] && self.open_area(n) > 2000)
+    }
+
+    /// How many free nodes a bounded flood fill reaches from `n` (0 if blocked).
+    fn open_area(&self, n: usize) -> usize {
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![n];
+        while let Some(m) = stack.pop() {
+            if seen.len() > 2000 || !self.free[m] || !seen.insert(m) {
+                continue;
+            }
+            stack.extend(self.neighbours(m).map(|(k, _)| k));
+        }
+        seen.len()
+    }
+
+    fn pick_goal(&self, from: usize, rng: &mut ChaCha8Rng) -> Option<usize> {
+        let p = self.position(from);
+        (0..200)
+            .map(|_| self.random_node(rng, 0.2, 0.8))
+            .find(|&n| {
+                let q = self.position(n);
+                let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+                self.free[n] && (20.0..60.0).contains(&d)
+            })
+    }
+
+    fn neighbours(&self, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+        let (x, y) = ((n % self.nx) as i64, (n / self.nx) as i64);
+        const STEPS: [(i64, i64, f32); 8] = [
+            (1, 0, 1.0),
+            (-1, 0, 1.0),
+            (0, 1, 1.0),
+            (0, -1, 1.0),
+            (1, 1, std::f32::consts::SQRT_2),
+            (1, -1, std::f32::consts::SQRT_2),
+            (-1, 1, std::f32::consts::SQRT_2),
+            (-1, -1, std::f32::consts::SQRT_2),
+        ];
+        STEPS.iter().filter_map(move |&(dx, dy, len)| {
+            let (a, b) = (x + dx, y + dy);
+            let inside = a >= 0 && b >= 0 && a < self.nx as i64 && b < self.ny as i64;
+            inside.then(|| (b as usize * self.nx + a as usize, len))
+        })
+    }
+
+    /// Cost per metre of driving over node `n`: trails are preferred, open space too.
+    fn unit_cost(&self, n: usize) -> f32 {
+        let k = Self::fine(self.trav, self.stride, self.nx, n);
+        let class = Class::from_id(self.world.classes[k]);
+        let surface = match class {
+            Some(Class::Dirt) => 1.0,
+            Some(Class::Grass) => 1.5,
+            _ => 2.0,
+        };
+        surface + 2.0 * self.trav.cost[k] + 1.0 / (0.5 + self.clearance[k] - self.margin)
+    }
+
+    fn astar(&self, from: usize, to: usize) -> Option<Vec<usize>> {
+        let step = self.stride as f32 * self.trav.cell;
+        let goal = self.position(to);
+        let h = |n: usize| {
+            let p = self.position(n);
+            ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt()
+        };
+        let mut g = std::collections::HashMap::new();
+        let mut parent = std::collections::HashMap::new();
+        let mut open = BinaryHeap::new();
+        g.insert(from, 0.0f32);
+        open.push(Open(h(from), from));
+        while let Some(Open(_, n)) = open.pop() {
+            if n == to {
+                let mut path = vec![n];
+                while let Some(&p) = parent.get(path.last().unwrap_or(&n)) {
+                    path.push(p);
+                }
+                path.reverse();
+                return Some(path);
+            }
+            let gn = g[&n];
+            for (m, len) in self.neighbours(n) {
+                if !self.free[m] {
+                    continue;
+                }
+                let cost = gn + len * step * 0.5 * (self.unit_cost(n) + self.unit_cost(m));
+                if g.get(&m).is_none_or(|&old| cost < old) {
+                    g.insert(m, cost);
+                    parent.insert(m, n);
+                    open.push(Open(cost + h(m), m));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Laplacian smoothing that never moves a point closer than `margin` to a blocked cell.
+fn smooth_route(route: &[[f32; 2]], trav: &Traversability, clearance: &[f32], margin: f32) -> Vec<[f32; 2]> {
+    let mut pts = route.to_vec();
+    for _ in 0..30 {
+        let prev = pts.clone();
+        for k in 1..pts.len().saturating_sub(1) {
+            let c = [
+                0.5 * prev[k][0] + 0.25 * (prev[k - 1][0] + prev[k + 1][0]),
+                0.5 * prev[k][1] + 0.25 * (prev[k - 1][1] + prev[k + 1][1]),
+            ];
+            if trav.index(c[0], c[1]).is_some_and(|v| clearance[v] >= margin) {
+                pts[k] = c;
+            }
+        }
+    }
+    pts
+}
+
+/// Points every `step` metres of arc length along `route`, exactly `count` of them.
+fn resample(route: &[[f32; 2]], step: f32, count: usize) -> Vec<[f32; 2]> {
+    let mut out = Vec::with_capacity(count);
+    let mut seg = 0;
+    let mut along = 0.0; // distance already used on route[seg]..route[seg + 1]
+    out.push(route[0]);
+    while out.len() < count && seg + 1 < route.len() {
+        let (a, b) = (route[seg], route[seg + 1]);
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        if along + step <= len {
+            along += step;
+            let f = along / len;
+            out.push([a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f]);
+        } else {
+            along -= len;
+            seg += 1;
+        }
+    }
+    while out.len() < count {
+        out.push(*out.last().unwrap_or(&route[0]));
+    }
+    out
+}
+
+/// Heading of travel at each sample, smoothed over about a metre.
+fn headings(path: &[[f32; 2]]) -> Vec<f32> {
+    let n = path.len();
+    let span = 4;
+    (0..n)
+        .map(|k| {
+            let (a, b) = (path[k.saturating_sub(span)], path[(k + span).min(n - 1)]);
+            if (b[0] - a[0]).abs() + (b[1] - a[1]).abs() < 1e-6 {
+                0.0
+            } else {
+                (b[1] - a[1]).atan2(b[0] - a[0])
+            }
+        })
+        .collect()
+}
+
+/// LiDAR pose of the platform standing at (x, y) facing `yaw`: pitch and roll follow the
+/// ground under its wheels, the LiDAR sits `lidar_height` above the ground along the
+/// vehicle's up axis.
+pub fn vehicle_pose(
+    world: &World,
+    platform: &Platform,
+    lidar_height: f32,
+    x: f32,
+    y: f32,
+    yaw: f32,
+) -> Isometry3<f32> {
+    let (hl, hw) = (0.5 * platform.length, 0.5 * platform.width);
+    let f = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+    let l = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
+    let h = |a: f32, b: f32| {
+        let p = f * a + l * b;
+        world.ground.height(x + p.x, y + p.y)
+    };
+    let (fl, fr, rl, rr) = (h(hl, hw), h(hl, -hw), h(-hl, hw), h(-hl, -hw));
+    let forward = Vector3::new(f.x, f.y, 0.5 * (fl + fr - rl - rr) / (2.0 * hl)).normalize();
+    let left0 = Vector3::new(l.x, l.y, 0.5 * (fl + rl - fr - rr) / (2.0 * hw));
+    let up = forward.cross(&left0).normalize();
+    let left = up.cross(&forward);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[forward, left, up]));
+    let centre = Vector3::new(x, y, 0.25 * (fl + fr + rl + rr)) + up * lidar_height;
+    Isometry3::from_parts(
+        Translation3::from(centre),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}

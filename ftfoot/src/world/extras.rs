@@ -1,0 +1,151 @@
+//! The world's own outputs beside the standard layouts, under `<out>/world/`:
+//!
+//! ```text
+//! world/README.md                       this list
+//! world/generate.json                   the configuration that produced the data
+//! world/summary.json                    class fractions, passable fractions, route length
+//! world/traversability/<platform>/<stem>.png  L8 per pixel: 255 traversable, 0 not, 128 sky/void
+//! world/class/<stem>.png                L8 class id per pixel (RELLIS ids; 35 reeds, 36 rock)
+//! world/normal/<stem>.png               RGB8 camera-frame unit normal, (n + 1) / 2 · 255;
+//!                                       0,0,0 where nothing was hit
+//! world/depth/<stem>.png                uint16 camera depth, metres x 256 (RELLIS layout only;
+//!                                       ORFD has it as dense_depth)
+//! world/costmap/<platform>.png          L8 top-down ground-truth cost, value = cost · 255:
+//!                                       < 128 passable (0 best), 255 blocked. Pixel (col i,
+//!                                       row j) is world (i · cell, j · cell): row 0 is south.
+//! world/costmap/height.png              uint16 ground height, (h − min) · 1000 (mm), same grid
+//! world/costmap/meta.json               cell size, grid size, height offset, file list
+//! world/driven_path.csv                 frame, x, y, z, yaw (world frame), col, row (cost map)
+//! ```
+//! `<stem>` is the image file's stem in the chosen layout (RELLIS `frame000012-…`, ORFD
+//! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
+
+use super::classes::{Class, ALL_CLASSES};
+use super::image_io::{create_dir, depth_to_u16, save_gray16_png, save_gray_png, save_rgb_png, write_bytes};
+use super::platform::PlatformKind;
+use super::render::FrameRender;
+use super::scene::World;
+use super::traversability::Traversability;
+use super::WorldError;
+use nalgebra::Isometry3;
+use std::path::{Path, PathBuf};
+
+/// The README written into `world/`.
+pub const README: &str = include_str!("extras_readme.md");
+
+/// Writes the `world/` folder.
+pub struct ExtrasWriter {
+    dir: PathBuf,
+    platforms: Vec<PlatformKind>,
+    write_depth: bool,
+}
+
+impl ExtrasWriter {
+    /// Create `<out>/world` and its sub-folders.
+    pub fn create(out: &Path, platforms: &[PlatformKind], write_depth: bool) -> Result<Self, WorldError> {
+        let dir = out.join("world");
+        for p in platforms {
+            create_dir(&dir.join("traversability").join(p.name()))?;
+        }
+        for sub in ["class", "normal", "costmap"] {
+            create_dir(&dir.join(sub))?;
+        }
+        if write_depth {
+            create_dir(&dir.join("depth"))?;
+        }
+        write_bytes(&dir.join("README.md"), README.as_bytes())?;
+        Ok(ExtrasWriter {
+            dir,
+            platforms: platforms.to_vec(),
+            write_depth,
+        })
+    }
+
+    /// Path of a file inside `world/`.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// Per-frame extras; `trav` holds one traversability image per platform, same order.
+    pub fn write_frame(&self, stem: &str, render: &FrameRender, trav: &[Vec<u8>]) -> Result<(), WorldError> {
+        let (w, h) = (render.width, render.height);
+        for (p, img) in self.platforms.iter().zip(trav) {
+            let path = self.dir.join("traversability").join(p.name()).join(format!("{stem}.png"));
+            save_gray_png(&path, img, w, h)?;
+        }
+        save_gray_png(&self.dir.join("class").join(format!("{stem}.png")), &render.class, w, h)?;
+        let normals: Vec<u8> = render
+            .normal
+            .iter()
+            .flat_map(|n| {
+                if *n == [0.0; 3] {
+                    [0; 3]
+                } else {
+                    n.map(|v| ((v + 1.0) * 127.5).round().clamp(0.0, 255.0) as u8)
+                }
+            })
+            .collect();
+        save_rgb_png(&self.dir.join("normal").join(format!("{stem}.png")), &normals, w, h)?;
+        if self.write_depth {
+            let depth = depth_to_u16(&render.depth);
+            save_gray16_png(&self.dir.join("depth").join(format!("{stem}.png")), &depth, w, h)?;
+        }
+        Ok(())
+    }
+
+    /// Top-down cost maps of every platform, the height map and their metadata.
+    pub fn write_costmaps(&self, world: &World, travs: &[Traversability]) -> Result<(), WorldError> {
+        let g = &world.ground;
+        let (nx, ny) = (g.nx as u32, g.ny as u32);
+        let mut files = Vec::new();
+        for t in travs {
+            let bytes: Vec<u8> = t.cost.iter().map(|&c| (c * 255.0).round() as u8).collect();
+            let name = format!("{}.png", t.platform.kind.name());
+            save_gray_png(&self.dir.join("costmap").join(&name), &bytes, nx, ny)?;
+            files.push(name);
+        }
+        let (lo, _) = g.range();
+        let mm: Vec<u16> = g
+            .heights
+            .iter()
+            .map(|&h| ((h - lo) * 1000.0).round().clamp(0.0, 65535.0) as u16)
+            .collect();
+        save_gray16_png(&self.dir.join("costmap").join("height.png"), &mm, nx, ny)?;
+        let meta = serde_json::json!({
+            "cell_m": g.cell,
+            "cols": nx,
+            "rows": ny,
+            "origin_m": [0.0, 0.0],
+            "pixel": "col i, row j = world (i * cell_m, j * cell_m); row 0 is south",
+            "cost": "value / 255; below 0.5 passable, 1.0 blocked",
+            "height_offset_m": lo,
+            "height_scale": "height_m = value / 1000 + height_offset_m",
+            "cost_maps": files,
+        });
+        let text = serde_json::to_string_pretty(&meta).unwrap_or_default();
+        write_bytes(&self.dir.join("costmap").join("meta.json"), text.as_bytes())
+    }
+
+    /// The driven path as CSV, one row per frame.
+    pub fn write_path(&self, world: &World, poses: &[Isometry3<f32>], path: &[[f32; 2]]) -> Result<(), WorldError> {
+        let cell = world.ground.cell;
+        let mut text = String::from("frame,x,y,z,yaw,col,row\n");
+        for (k, (pose, p)) in poses.iter().zip(path).enumerate() {
+            let t = pose.translation.vector;
+            let yaw = pose.rotation.euler_angles().2;
+            let (col, row) = ((p[0] / cell).round() as i64, (p[1] / cell).round() as i64);
+            text.push_str(&format!("{k},{:.4},{:.4},{:.4},{yaw:.5},{col},{row}\n", t.x, t.y, t.z));
+        }
+        write_bytes(&self.dir.join("driven_path.csv"), text.as_bytes())
+    }
+}
+
+/// Class table as JSON (id, name, palette) for the summary.
+pub fn class_table() -> serde_json::Value {
+    serde_json::Value::Array(
+        ALL_CLASSES
+            .iter()
+            .map(|c: &Class| serde_json::json!({"id": *c as u8, "name": c.name(), "rgb": c.palette()}))
+            .collect(),
+    )
+}
