@@ -59,8 +59,8 @@ pub fn save_gray_png(path: &Path, gray: &[u8], w: u32, h: u32) -> Result<(), Wor
 
 /// 16-bit single-channel PNG.
 pub fn save_gray16_png(path: &Path, values: &[u16], w: u32, h: u32) -> Result<(), WorldError> {
-    // PNG stores 16-bit samples big-endian.
-    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    // The encoder takes native-endian samples and writes PNG's big-endian itself.
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
     png(path, &bytes, w, h, ExtendedColorType::L16)
 }
 

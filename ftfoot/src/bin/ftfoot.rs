@@ -1,0 +1,172 @@
+//! The `ftfoot` command line. Subcommands: `generate` (procedural world data) and
+//! `contact-sheet` (a PNG of a few generated frames for people to look at).
+//! Training, evaluation, prediction and planning subcommands are added beside these.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use ftfoot::world::{
+    contact_sheet::contact_sheet, generate, CameraConfig, GenerateConfig, Layout, Lighting,
+    PlatformKind,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "ftfoot", version, about = "Follow the Footprints: data, training, evaluation and planning")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a procedural off-road sequence in the RELLIS-3D or ORFD layout.
+    Generate(GenerateArgs),
+    /// Render the documentation contact sheet (RGB, depth, traversability of two platforms).
+    ContactSheet(ContactSheetArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PlatformArg {
+    Warthog,
+    Atv,
+    Small,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LayoutArg {
+    Rellis,
+    Orfd,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LightingArg {
+    Day,
+    Dusk,
+    Dark,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CameraArg {
+    /// ORFD field of view, 640x360 by default.
+    Orfd,
+    /// RELLIS-3D Basler geometry, 1920x1200 by default.
+    Rellis,
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// World seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Platform that drives the route.
+    #[arg(long, value_enum, default_value = "warthog")]
+    platform: PlatformArg,
+    /// Number of frames at 10 Hz.
+    #[arg(long, default_value_t = 500)]
+    frames: usize,
+    /// Output layout.
+    #[arg(long, value_enum, default_value = "rellis")]
+    layout: LayoutArg,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Camera geometry preset.
+    #[arg(long, value_enum, default_value = "orfd")]
+    camera: CameraArg,
+    /// Image width (keeps the preset's field of view).
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height (keeps the preset's field of view).
+    #[arg(long)]
+    height: Option<u32>,
+    /// Lighting.
+    #[arg(long, value_enum, default_value = "day")]
+    lighting: LightingArg,
+    /// Fog extinction per metre (0 clear, 0.05 thick).
+    #[arg(long, default_value_t = 0.0)]
+    fog: f32,
+    /// World side length, metres.
+    #[arg(long, default_value_t = 200.0)]
+    size: f32,
+}
+
+#[derive(Args)]
+struct ContactSheetArgs {
+    /// World seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output PNG.
+    #[arg(long, default_value = "docs/world_contact_sheet.png")]
+    out: PathBuf,
+}
+
+fn generate_config(a: &GenerateArgs) -> GenerateConfig {
+    let layout = match a.layout {
+        LayoutArg::Rellis => Layout::Rellis,
+        LayoutArg::Orfd => Layout::Orfd,
+    };
+    let base = GenerateConfig::for_layout(layout);
+    let mut cfg = GenerateConfig {
+        seed: a.seed,
+        frames: a.frames,
+        fog: a.fog,
+        platform: match a.platform {
+            PlatformArg::Warthog => PlatformKind::Warthog,
+            PlatformArg::Atv => PlatformKind::Atv,
+            PlatformArg::Small => PlatformKind::Small,
+        },
+        lighting: match a.lighting {
+            LightingArg::Day => Lighting::Day,
+            LightingArg::Dusk => Lighting::Dusk,
+            LightingArg::Dark => Lighting::Dark,
+        },
+        ..base.clone()
+    };
+    cfg.world.size_m = a.size;
+    let preset = match a.camera {
+        CameraArg::Orfd => CameraConfig::orfd_like(640, 360),
+        CameraArg::Rellis => CameraConfig::rellis(),
+    };
+    let (w, h) = (a.width.unwrap_or(preset.width), a.height.unwrap_or(preset.height));
+    cfg.rig.camera = CameraConfig {
+        mount_height: base.rig.camera.mount_height,
+        ..preset.resized(w, h)
+    };
+    cfg
+}
+
+fn run_generate(a: &GenerateArgs) -> Result<(), String> {
+    let cfg = generate_config(a);
+    eprintln!("{}", serde_json::to_string_pretty(&cfg).map_err(|e| e.to_string())?);
+    let bar = ProgressBar::new(cfg.frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} frames ({eta} left)")
+            .map_err(|e| e.to_string())?,
+    );
+    let summary = generate(&cfg, &a.out, &|done| bar.set_position(done as u64))
+        .map_err(|e| e.to_string())?;
+    bar.finish();
+    eprintln!(
+        "wrote {} frames, {:.1} m driven, into {}",
+        summary.frames,
+        summary.path_length_m,
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Generate(a) => run_generate(a),
+        Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(|e| e.to_string()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,111 @@
+//! The default world: every class occurs, each platform's driven path stays on ground it can
+//! cross, and footprints projected from the path (the reference's disc 1 m ahead of and 1 m
+//! below the LiDAR, next 150 poses) land on its traversable ground.
+
+use ftfoot::world::classes::{Class, ALL_CLASSES};
+use ftfoot::world::drive::route_margin;
+use ftfoot::world::{PlatformKind, PreparedWorld, Rig, WorldConfig, ALL_PLATFORMS};
+use nalgebra::Point3;
+use std::sync::OnceLock;
+
+fn default_world() -> &'static PreparedWorld {
+    static WORLD: OnceLock<PreparedWorld> = OnceLock::new();
+    WORLD.get_or_init(|| PreparedWorld::new(0, &WorldConfig::default()).expect("default world"))
+}
+
+#[test]
+fn every_class_occurs_in_the_default_world() {
+    let world = &default_world().world;
+    let fractions = world.class_fractions();
+    for class in ALL_CLASSES {
+        if matches!(class, Class::Void | Class::Sky) {
+            continue;
+        }
+        // Trees are objects: their trunk cells are marked, canopies are not.
+        let min = if class == Class::Tree { 1e-5 } else { 1e-3 };
+        assert!(
+            fractions[class as usize] > min,
+            "class {} covers only {:.5} of the map",
+            class.name(),
+            fractions[class as usize]
+        );
+    }
+    assert!(world.forest.trees.len() > 50, "{} trees", world.forest.trees.len());
+}
+
+#[test]
+fn platforms_see_different_ground_truth() {
+    let p = default_world();
+    let frac = |k| p.trav(k).passable_fraction();
+    let (w, a, s) = (frac(PlatformKind::Warthog), frac(PlatformKind::Atv), frac(PlatformKind::Small));
+    assert!(s < w && s < a, "small {s} warthog {w} atv {a}");
+    assert!(s > 0.2, "small UGV can stand on only {s} of the map");
+    // Rubble is passable for the ATV only, mud for the Warthog only.
+    let world = &p.world;
+    let mut rubble = [0usize; 3];
+    let mut mud = [0usize; 3];
+    for (k, &c) in world.classes.iter().enumerate() {
+        for (i, t) in p.travs.iter().enumerate() {
+            if t.passable[k] == 1 {
+                rubble[i] += (c == Class::Rubble as u8) as usize;
+                mud[i] += (c == Class::Mud as u8) as usize;
+            }
+        }
+    }
+    assert!(rubble[1] > 0 && rubble[0] == 0 && rubble[2] == 0, "rubble {rubble:?}");
+    assert!(mud[0] > 0 && mud[1] == 0 && mud[2] == 0, "mud {mud:?}");
+}
+
+#[test]
+fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
+    let p = default_world();
+    let rig = Rig::default();
+    for kind in ALL_PLATFORMS {
+        let trav = p.trav(kind);
+        let drive = p.drive(kind, &rig, 600, 3).expect("a route");
+        assert_eq!(drive.poses.len(), 600);
+        // Every pose, and points between consecutive poses, on passable cells with margin.
+        let clearance = trav.clearance();
+        for w in drive.path.windows(2) {
+            for f in [0.0, 0.5] {
+                let (x, y) = (w[0][0] + f * (w[1][0] - w[0][0]), w[0][1] + f * (w[1][1] - w[0][1]));
+                assert!(trav.passable_at(x, y), "{} enters a blocked cell at ({x}, {y})", kind.name());
+                let k = trav.index(x, y).unwrap();
+                assert!(clearance[k] >= route_margin(&trav.platform) - 0.15);
+            }
+        }
+        let step = drive.path.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]));
+        let expected = trav.platform.speed * 0.1;
+        assert!(step.clone().all(|s| s <= expected * 1.01), "speed above cruise");
+        assert!(step.sum::<f32>() > 0.9 * expected * 599.0, "the platform stood still");
+
+        // The reference's footprint disc, in future LiDAR frames, checked in the world.
+        let (mut total, mut good) = (0usize, 0usize);
+        for i in (0..450).step_by(15) {
+            for j in i..i + 150 {
+                for r in 0..=10 {
+                    for a in (0..360).step_by(30) {
+                        let (ang, rad) = ((a as f32).to_radians(), 0.025 * r as f32);
+                        let local = Point3::new(1.0 + rad * ang.cos(), rad * ang.sin(), -1.0);
+                        let w = drive.poses[j] * local;
+                        total += 1;
+                        good += trav.passable_at(w.x, w.y) as usize;
+                    }
+                }
+            }
+        }
+        let frac = good as f32 / total as f32;
+        assert!(frac >= 0.95, "{}: only {:.1}% of footprint points on passable ground", kind.name(), 100.0 * frac);
+        // One metre below the LiDAR is the ground (within the terrain's local relief).
+        let ground_gap: f32 = drive
+            .poses
+            .iter()
+            .map(|pose| {
+                let under = *pose * Point3::new(0.0, 0.0, -rig.lidar_height);
+                (under.z - p.world.ground.height(under.x, under.y)).abs()
+            })
+            .sum::<f32>()
+            / drive.poses.len() as f32;
+        assert!(ground_gap < 0.1, "{}: LiDAR floats {ground_gap} m off the ground", kind.name());
+    }
+}
