@@ -1,3 +1,5 @@
-//! Follow the Footprints.
+//! Follow the Footprints: the FtFoot model, its losses, data, training, evaluation and planning.
+
 pub mod eval;
 pub mod loss;
+pub mod world;
