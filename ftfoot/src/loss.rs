@@ -51,7 +51,10 @@ pub fn surface_normal_rmse<T: Float>(pred: &Tensor<T>, target: &Tensor<T>) -> Re
 /// L_ce: 2-class cross-entropy of `logits` (B, 2, H, W) against the footprint `label`
 /// (B, H, W) in {0, 1}: mean over footprint pixels + 0.1 x mean over the rest; a term whose
 /// pixel set is empty is 0.
-pub fn footprint_cross_entropy<T: Float>(logits: &Tensor<T>, label: &Tensor<T>) -> Result<Tensor<T>> {
+pub fn footprint_cross_entropy<T: Float>(
+    logits: &Tensor<T>,
+    label: &Tensor<T>,
+) -> Result<Tensor<T>> {
     let log_p = logits.log_softmax(1)?;
     let (b, h, w) = (label.shape()[0], label.shape()[1], label.shape()[2]);
     let pos = mask_where(label, |v| v > 0.0).reshape(&[b, 1, h, w])?;
@@ -78,7 +81,9 @@ pub fn entropy<T: Float>(logits: &Tensor<T>, weight: Option<&Tensor<T>>) -> Resu
         None => h.mean(),
         Some(w) => {
             let total: f64 = w.data().iter().map(|v| v.to_f64()).sum();
-            h.mul(w)?.sum()?.mul_scalar(1.0 / total.max(f64::MIN_POSITIVE))
+            h.mul(w)?
+                .sum()?
+                .mul_scalar(1.0 / total.max(f64::MIN_POSITIVE))
         }
     }
 }
