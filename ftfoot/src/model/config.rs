@@ -1,0 +1,66 @@
+//! What selects a model variant: the fusion (GFL4, GUIDE4, STANDARD4), the width and the norm.
+
+use layers::fusion::FusionKind;
+use layers::BnConfig;
+use serde::{Deserialize, Serialize};
+
+/// The reference's model names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "UPPERCASE")]
+pub enum Variant {
+    /// Guide filter layers (confidence + decomposed dynamic filters): the paper's model.
+    Gfl4,
+    /// GuideNet's guided convolution: the GFL without the confidence step.
+    Guide4,
+    /// Plain concatenation and conv-BN-ReLU units.
+    Standard4,
+}
+
+impl Variant {
+    pub fn fusion(self) -> FusionKind {
+        match self {
+            Variant::Gfl4 => FusionKind::Gfl,
+            Variant::Guide4 => FusionKind::Guide,
+            Variant::Standard4 => FusionKind::Standard,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ModelConfig {
+    pub variant: Variant,
+    /// Base channel count (`bc`); 4 in every reference model. Stages use 2, 4, 8 and 16 x bc.
+    pub base_channels: usize,
+    /// Drop probability of the head's Dropout2d.
+    pub dropout: f64,
+    /// The paper's projection-free random walk (Q = K = V = F) instead of the code's 1x1 convs.
+    pub projection_free_walk: bool,
+    /// torch.nn.BatchNorm2d running statistics instead of the reference's SyncBatchNorm.
+    pub torch_batch_norm: bool,
+    /// Seed of the initialisation and of the dropout masks.
+    pub seed: u64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            variant: Variant::Gfl4,
+            base_channels: 4,
+            dropout: 0.1,
+            projection_free_walk: false,
+            torch_batch_norm: false,
+            seed: 1,
+        }
+    }
+}
+
+impl ModelConfig {
+    pub fn batch_norm(&self) -> BnConfig {
+        if self.torch_batch_norm {
+            BnConfig::torch()
+        } else {
+            BnConfig::reference()
+        }
+    }
+}
