@@ -132,9 +132,10 @@ fn log1p<T: Float>(e: T) -> T {
     }
 }
 
-/// `log(1 + exp(x))` without overflow.
-fn softplus<T: Float>(x: T) -> T {
-    x.max(T::ZERO) + log1p((-x.abs()).exp())
+/// `(softplus(x), softplus(-x))` with `softplus(x) = log(1 + exp(x))` computed without overflow, sharing one `exp`: `max(±x, 0) + log(1 + exp(-|x|))`.
+fn softplus_pair<T: Float>(x: T) -> (T, T) {
+    let tail = log1p((-x.abs()).exp());
+    (x.max(T::ZERO) + tail, (-x).max(T::ZERO) + tail)
 }
 
 impl<T: Float> Tensor<T> {
@@ -285,11 +286,12 @@ impl<T: Float> Tensor<T> {
         let w = move |j: usize| weight.as_ref().map_or(T::ONE, |w| w[j]);
         let p = move |j: usize| pos_weight.as_ref().map_or(T::ONE, |p| p[j]);
         let (x, y) = (self.data(), target.data());
-        // With lw = 1 + (p - 1) y: loss = (1 - y) x + lw softplus(-x).
+        // loss = w (p y softplus(-x) + (1 - y) softplus(x)): two non-negative terms, so no
+        // cancellation (PyTorch's `(1 - y) x + lw softplus(-x)` loses the tail for x << 0).
         let losses: Vec<T> = (0..x.len())
             .map(|j| {
-                let lw = T::ONE + (p(j) - T::ONE) * y[j];
-                w(j) * ((T::ONE - y[j]) * x[j] + lw * softplus(-x[j]))
+                let (sp, sp_neg) = softplus_pair(x[j]);
+                w(j) * (p(j) * y[j] * sp_neg + (T::ONE - y[j]) * sp)
             })
             .collect();
         let denom = T::from_usize(x.len());
@@ -307,14 +309,17 @@ impl<T: Float> Tensor<T> {
             let dx = needs[0].then(|| {
                 (0..xs.len())
                     .map(|j| {
-                        let lw = T::ONE + (p(j) - T::ONE) * ys[j];
-                        scale(j) * ((T::ONE - ys[j]) - lw * sigmoid(-xs[j]))
+                        let (s, s_neg) = (sigmoid(xs[j]), sigmoid(-xs[j]));
+                        scale(j) * ((T::ONE - ys[j]) * s - p(j) * ys[j] * s_neg)
                     })
                     .collect()
             });
             let dy = needs[1].then(|| {
                 (0..xs.len())
-                    .map(|j| scale(j) * ((p(j) - T::ONE) * softplus(-xs[j]) - xs[j]))
+                    .map(|j| {
+                        let (sp, sp_neg) = softplus_pair(xs[j]);
+                        scale(j) * (p(j) * sp_neg - sp)
+                    })
                     .collect()
             });
             vec![dx, dy]
@@ -328,8 +333,9 @@ mod tests {
 
     #[test]
     fn softplus_and_log1p_are_accurate_in_the_tails() {
-        assert_eq!(softplus(1000.0f64), 1000.0);
-        assert!((softplus(-40.0f64) - (-40.0f64).exp()).abs() < 1e-30);
+        assert_eq!(softplus_pair(1000.0f64), (1000.0, 0.0));
+        let (tail, big) = softplus_pair(-40.0f64);
+        assert!((tail - (-40.0f64).exp()).abs() < 1e-30 && (big - 40.0).abs() < 1e-14);
         assert!((log1p(1e-20f64) - 1e-20).abs() < 1e-36);
         assert!((log1p(0.5f64) - 1.5f64.ln()).abs() < 1e-16);
     }
