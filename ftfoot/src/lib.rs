@@ -1,1 +1,3 @@
 //! Follow the Footprints.
+
+pub mod data;

@@ -1,0 +1,84 @@
+//! Binary LiDAR files: KITTI-style `.bin` scans (little-endian float32 records; RELLIS has 4
+//! values per point x, y, z, intensity, ORFD's Hesai scans 5) and RELLIS `.label` files.
+
+use std::path::Path;
+
+use super::error::{DataError, Result};
+
+/// One LiDAR return in the sensor frame, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LidarPoint {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+    pub intensity: f32,
+}
+
+impl LidarPoint {
+    /// RELLIS keeps the beams with no return as all-zero points.
+    pub fn is_empty_return(&self) -> bool {
+        self.x == 0.0 && self.y == 0.0 && self.z == 0.0
+    }
+}
+
+/// Reads a `.bin` scan with `values_per_point` float32 values per point (4 or more; the first
+/// four are x, y, z, intensity). A length that is not a whole number of points is an error.
+pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>> {
+    assert!(
+        values_per_point >= 4,
+        "a point record has at least x, y, z, intensity"
+    );
+    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    let point_bytes = 4 * values_per_point;
+    if bytes.len() % point_bytes != 0 {
+        return Err(DataError::TruncatedScan {
+            path: path.to_path_buf(),
+            bytes: bytes.len() as u64,
+            point_bytes,
+        });
+    }
+    let value = |chunk: &[u8], i: usize| {
+        f32::from_le_bytes([
+            chunk[4 * i],
+            chunk[4 * i + 1],
+            chunk[4 * i + 2],
+            chunk[4 * i + 3],
+        ])
+    };
+    Ok(bytes
+        .chunks_exact(point_bytes)
+        .map(|c| LidarPoint {
+            x: value(c, 0),
+            y: value(c, 1),
+            z: value(c, 2),
+            intensity: value(c, 3),
+        })
+        .collect())
+}
+
+/// Writes a 4-value `.bin` scan (for fixtures and tools).
+pub fn write_scan(path: &Path, points: &[LidarPoint]) -> Result<()> {
+    let mut bytes = Vec::with_capacity(points.len() * 16);
+    for p in points {
+        for v in [p.x, p.y, p.z, p.intensity] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    std::fs::write(path, bytes).map_err(|e| DataError::io(path, e))
+}
+
+/// Reads a RELLIS `.label` file: one uint32 per point, the low 16 bits being the class id.
+pub fn read_point_labels(path: &Path) -> Result<Vec<u16>> {
+    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    if bytes.len() % 4 != 0 {
+        return Err(DataError::TruncatedScan {
+            path: path.to_path_buf(),
+            bytes: bytes.len() as u64,
+            point_bytes: 4,
+        });
+    }
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|c| (u32::from_le_bytes([c[0], c[1], c[2], c[3]]) & 0xFFFF) as u16)
+        .collect())
+}

@@ -1,0 +1,416 @@
+//! ORFD in the flat layout the reference reads (section 5.2):
+//! `<root>/Final_Dataset/<split>/{image_data/<ts>.png, sparse_depth/<ts>.png,
+//! gt_image/<ts>_fillcolor.png, calib/<ts>.txt}` with poses in
+//! `<root>/ORFD-custom/<split>/pose/pose_<seqkey>.csv`, the sequence key being the first 8
+//! characters of the timestamp. Preprocessed files are cached in `<root>/ORFD-custom/<split>/`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Matrix4;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::cache::{Cache, CacheKey};
+use super::calib::{read_orfd_calibration, Calibration};
+use super::depth::DepthImage;
+use super::error::{DataError, Result};
+use super::footprint::{footprint_mask_with_depth, FootprintConfig, Mask};
+use super::image_io::{image_size, read_gray, read_label_channel0, read_rgb, write_mask_png};
+use super::loader::FrameSource;
+use super::normal_file::{read_normals_npy, write_normals_npy};
+use super::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
+use super::poses::read_csv_poses;
+use super::report::{Problem, ScanReport};
+use super::sample::{build_sample, FrameData, Sample, SampleConfig};
+
+/// Everything that selects and preprocesses ORFD frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrfdConfig {
+    /// `training`, `validation` or `testing`.
+    pub split: String,
+    pub sample: SampleConfig,
+    /// `None`: no footprints (the testing split needs none).
+    pub footprint: Option<FootprintConfig>,
+    pub normals: NormalConfig,
+    /// Normals skip the top part of the image (reference: rows < 2/5 of the height) ...
+    pub normal_skip_top_fraction: f64,
+    /// ... and depths beyond this (reference: value/4096 > 8, i.e. 128 m).
+    pub normal_max_depth_m: f64,
+    pub load_interval: usize,
+    pub max_frames: Option<usize>,
+    /// Where preprocessed files go; `None` means `<root>/ORFD-custom`.
+    pub cache_dir: Option<PathBuf>,
+    pub use_cache: bool,
+}
+
+impl OrfdConfig {
+    /// The reference's settings for a split.
+    pub fn reference(split: &str) -> Self {
+        OrfdConfig {
+            split: split.to_string(),
+            sample: SampleConfig::orfd(),
+            footprint: Some(FootprintConfig::orfd()),
+            normals: NormalConfig::orfd_reference(),
+            normal_skip_top_fraction: 0.4,
+            normal_max_depth_m: 128.0,
+            load_interval: 1,
+            max_frames: None,
+            cache_dir: None,
+            use_cache: true,
+        }
+    }
+}
+
+/// One ORFD frame and its files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrfdFrame {
+    /// The 13-digit millisecond timestamp.
+    pub timestamp: String,
+    pub image: PathBuf,
+    pub sparse_depth: PathBuf,
+    pub calib: PathBuf,
+    pub ground_truth: Option<PathBuf>,
+    /// (pose group, line in its pose file), when the group's poses match its frames.
+    pub pose: Option<(usize, usize)>,
+}
+
+/// An ORFD split, scanned.
+pub struct OrfdDataset {
+    root: PathBuf,
+    cfg: OrfdConfig,
+    frames: Vec<OrfdFrame>,
+    poses: Vec<Vec<Matrix4<f64>>>,
+    cache: Cache,
+    report: ScanReport,
+}
+
+impl OrfdDataset {
+    /// Scans `<root>/Final_Dataset/<split>`. Problems with single frames go into the report;
+    /// a missing split folder is an error.
+    pub fn open(root: &Path, cfg: OrfdConfig) -> Result<Self> {
+        let split_dir = root.join("Final_Dataset").join(&cfg.split);
+        let image_dir = split_dir.join("image_data");
+        if !image_dir.is_dir() {
+            return Err(DataError::Layout {
+                path: image_dir,
+                message: "ORFD split folder has no image_data".into(),
+            });
+        }
+        let mut report = ScanReport {
+            root: split_dir.clone(),
+            ..ScanReport::default()
+        };
+        let mut names = Vec::new();
+        for entry in std::fs::read_dir(&image_dir).map_err(|e| DataError::io(&image_dir, e))? {
+            let path = entry.map_err(|e| DataError::io(&image_dir, e))?.path();
+            let stem = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("")
+                .to_string();
+            if path.extension().is_some_and(|e| e == "png")
+                && stem.len() >= 8
+                && stem.bytes().all(|b| b.is_ascii_digit())
+            {
+                names.push(stem);
+            } else {
+                report.problems.push(Problem::UnexpectedName { path });
+            }
+        }
+        // Natural order of equal-length digit strings; shorter ones first.
+        names.sort_by(|a, b| a.len().cmp(&b.len()).then(a.cmp(b)));
+
+        let custom = root.join("ORFD-custom").join(&cfg.split);
+        let cache = Cache::new(
+            cfg.cache_dir
+                .clone()
+                .map(|d| d.join(&cfg.split))
+                .unwrap_or_else(|| custom.clone()),
+        );
+        let mut frames = Vec::new();
+        for ts in &names {
+            let files = [
+                split_dir.join("sparse_depth").join(format!("{ts}.png")),
+                split_dir.join("calib").join(format!("{ts}.txt")),
+            ];
+            if let Some(missing) = files.iter().find(|p| !p.is_file()) {
+                report.problems.push(Problem::MissingFile {
+                    frame: ts.clone(),
+                    missing: missing.clone(),
+                });
+                continue;
+            }
+            let gt = split_dir
+                .join("gt_image")
+                .join(format!("{ts}_fillcolor.png"));
+            let ground_truth = if gt.is_file() {
+                Some(gt)
+            } else {
+                report.problems.push(Problem::MissingOptional {
+                    frame: ts.clone(),
+                    missing: gt,
+                });
+                None
+            };
+            let [sparse_depth, calib] = files;
+            frames.push(OrfdFrame {
+                timestamp: ts.clone(),
+                image: image_dir.join(format!("{ts}.png")),
+                sparse_depth,
+                calib,
+                ground_truth,
+                pose: None,
+            });
+        }
+        let poses = match cfg.footprint {
+            Some(_) => Self::attach_poses(&names, &mut frames, &custom.join("pose"), &mut report),
+            None => Vec::new(),
+        };
+        let mut frames: Vec<OrfdFrame> = frames
+            .into_iter()
+            .step_by(cfg.load_interval.max(1))
+            .collect();
+        if let Some(max) = cfg.max_frames {
+            frames.truncate(max);
+        }
+        report.frames = frames.len();
+        report.frames_with_poses = frames.iter().filter(|f| f.pose.is_some()).count();
+        Ok(OrfdDataset {
+            root: root.to_path_buf(),
+            cfg,
+            frames,
+            poses,
+            cache,
+            report,
+        })
+    }
+
+    /// Reads one pose file per sequence key; line i belongs to the key's i-th image (every
+    /// image of the split counts, as the reference's pose estimation saw them all).
+    fn attach_poses(
+        names: &[String],
+        frames: &mut [OrfdFrame],
+        pose_dir: &Path,
+        report: &mut ScanReport,
+    ) -> Vec<Vec<Matrix4<f64>>> {
+        let mut groups: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
+        for ts in names {
+            groups.entry(&ts[..8]).or_default().push(ts);
+        }
+        let mut poses = Vec::new();
+        for (key, members) in groups {
+            let path = pose_dir.join(format!("pose_{key}.csv"));
+            if !path.is_file() {
+                report.problems.push(Problem::MissingPoses { path });
+                continue;
+            }
+            match read_csv_poses(&path) {
+                Ok(p) if p.len() == members.len() => {
+                    for frame in frames.iter_mut() {
+                        if let Some(line) = members.iter().position(|m| *m == frame.timestamp) {
+                            frame.pose = Some((poses.len(), line));
+                        }
+                    }
+                    poses.push(p);
+                }
+                Ok(p) => report.problems.push(Problem::PoseCount {
+                    path,
+                    poses: p.len(),
+                    frames: members.len(),
+                }),
+                Err(e) => report.problems.push(Problem::UnreadablePoses {
+                    path,
+                    error: e.to_string(),
+                }),
+            }
+        }
+        poses
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn config(&self) -> &OrfdConfig {
+        &self.cfg
+    }
+
+    pub fn report(&self) -> &ScanReport {
+        &self.report
+    }
+
+    pub fn frames(&self) -> &[OrfdFrame] {
+        &self.frames
+    }
+
+    fn frame(&self, index: usize) -> Result<&OrfdFrame> {
+        self.frames.get(index).ok_or(DataError::FrameIndex {
+            index,
+            len: self.frames.len(),
+        })
+    }
+
+    fn cached<T>(
+        &self,
+        key: CacheKey,
+        compute: impl FnOnce() -> Result<T>,
+        read: impl Fn(&Path) -> Result<T>,
+        write: impl Fn(&Path, &T) -> Result<()>,
+    ) -> Result<T> {
+        if !self.cfg.use_cache {
+            return compute();
+        }
+        self.cache.load_or_compute(&key, read, compute, write)
+    }
+
+    pub fn calibration(&self, index: usize) -> Result<Calibration> {
+        read_orfd_calibration(&self.frame(index)?.calib)
+    }
+
+    /// The dataset's sparse depth, metres.
+    pub fn depth(&self, index: usize) -> Result<DepthImage> {
+        DepthImage::read_png(&self.frame(index)?.sparse_depth)
+    }
+
+    /// Normals from the sparse depth (reference `orfd_surface_normal_from_depth`); cached.
+    pub fn normals(&self, index: usize) -> Result<Vec<NormalPoint>> {
+        let frame = self.frame(index)?;
+        let compute = || -> Result<Vec<NormalPoint>> {
+            let depth = self.depth(index)?;
+            let calib = self.calibration(index)?;
+            let first_row =
+                (self.cfg.normal_skip_top_fraction * depth.height as f64).ceil() as usize;
+            let mut pixels = Vec::new();
+            for row in first_row..depth.height {
+                for col in 0..depth.width {
+                    let d = depth.at(row, col) as f64;
+                    if d > 0.0 && d <= self.cfg.normal_max_depth_m {
+                        pixels.push(PixelDepth {
+                            row: row as f64,
+                            col: col as f64,
+                            depth: d,
+                        });
+                    }
+                }
+            }
+            Ok(estimate_normals(
+                &pixels,
+                &calib.intrinsics,
+                &self.cfg.normals,
+            ))
+        };
+        let key = CacheKey {
+            kind: "surface_normal",
+            settings: format!(
+                "{} top {} max {}",
+                self.cfg.normals.cache_tag(),
+                self.cfg.normal_skip_top_fraction,
+                self.cfg.normal_max_depth_m
+            ),
+            default_settings: format!(
+                "{} top 0.4 max 128",
+                NormalConfig::orfd_reference().cache_tag()
+            ),
+            file: format!("{}.npy", frame.timestamp),
+        };
+        self.cached(key, compute, read_normals_npy, |p, n| {
+            write_normals_npy(p, n)
+        })
+    }
+
+    /// The frame's footprint at full resolution, `None` without poses; cached.
+    pub fn footprint(&self, index: usize) -> Result<Option<Mask>> {
+        let frame = self.frame(index)?;
+        let (Some(cfg), Some((group, line))) = (&self.cfg.footprint, frame.pose) else {
+            return Ok(None);
+        };
+        let compute = || -> Result<Mask> {
+            let size = image_size(&frame.image)?;
+            let depth = match cfg.occlusion {
+                Some(_) => Some(self.depth(index)?),
+                None => None,
+            };
+            let calib = self.calibration(index)?;
+            footprint_mask_with_depth(&self.poses[group], line, &calib, size, cfg, depth.as_ref())
+        };
+        let read = |p: &Path| -> Result<Mask> {
+            let image = read_label_channel0(p)?;
+            let data = image.data.iter().map(|&v| u8::from(v > 0)).collect();
+            Ok(Mask {
+                height: image.height,
+                width: image.width,
+                data,
+            })
+        };
+        let key = CacheKey {
+            kind: "foot_print",
+            settings: cfg.cache_tag(),
+            default_settings: FootprintConfig::orfd().cache_tag(),
+            file: format!("{}.png", frame.timestamp),
+        };
+        self.cached(key, compute, read, write_mask_png).map(Some)
+    }
+
+    /// The freespace ground truth, 1 where the PNG is exactly 255 (the reference's rule).
+    pub fn freespace(&self, index: usize) -> Result<Option<Mask>> {
+        let Some(path) = &self.frame(index)?.ground_truth else {
+            return Ok(None);
+        };
+        let gray = read_gray(path)?;
+        Ok(Some(Mask {
+            height: gray.height,
+            width: gray.width,
+            data: gray.data.iter().map(|&v| u8::from(v == 255)).collect(),
+        }))
+    }
+
+    /// Keeps only frames with a non-empty footprint, as the reference's training and
+    /// validation lists do (computing and caching every footprint, in parallel). Returns how
+    /// many frames were dropped.
+    pub fn retain_frames_with_footprint(&mut self) -> Result<usize> {
+        let keep = (0..self.frames.len())
+            .into_par_iter()
+            .map(|i| Ok(self.footprint(i)?.is_some_and(|m| m.count() > 0)))
+            .collect::<Result<Vec<bool>>>()?;
+        let before = self.frames.len();
+        let mut flags = keep.into_iter();
+        self.frames.retain(|_| flags.next().unwrap_or(false));
+        self.report.frames = self.frames.len();
+        self.report.frames_with_poses = self.frames.len();
+        Ok(before - self.frames.len())
+    }
+
+    /// All preprocessing of a frame at full resolution.
+    pub fn frame_data(&self, index: usize) -> Result<FrameData> {
+        let frame = self.frame(index)?;
+        Ok(FrameData {
+            name: frame.timestamp.clone(),
+            rgb: read_rgb(&frame.image)?,
+            depth: self.depth(index)?,
+            normals: self.normals(index)?,
+            footprint: self.footprint(index)?,
+            freespace: self.freespace(index)?,
+        })
+    }
+}
+
+impl FrameSource for OrfdDataset {
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    fn frame_name(&self, index: usize) -> String {
+        self.frames
+            .get(index)
+            .map_or_else(|| format!("#{index}"), |f| f.timestamp.clone())
+    }
+
+    fn flip_probability(&self) -> f64 {
+        self.cfg.sample.flip_probability
+    }
+
+    fn load_sample(&self, index: usize, flip: bool, _seed: u64) -> Result<Sample> {
+        build_sample(&self.frame_data(index)?, &self.cfg.sample, flip)
+    }
+}
