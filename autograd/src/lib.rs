@@ -20,5 +20,8 @@ pub mod tensor;
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
+pub use ops::conv::Conv2dParams;
+pub use ops::conv_transpose::ConvTranspose2dParams;
+pub use ops::norm::{update_running_stats, BatchNormMode, BatchStats};
 pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
 pub use tensor::Tensor;

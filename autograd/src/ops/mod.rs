@@ -2,9 +2,15 @@
 //! See README.md in this folder for the convention.
 
 pub mod broadcast;
+pub mod conv;
+pub mod conv_transpose;
+pub mod dropout;
 pub mod elementwise;
 pub mod matmul;
+pub mod norm;
+pub mod pool;
 pub mod reduce;
+pub mod resize;
 
 use rayon::prelude::*;
 

@@ -1,0 +1,266 @@
+//! batch_norm2d over NCHW: per-channel statistics over batch and pixels, an optional affine
+//! `gamma`/`beta`, and an analytic backward (not composed from tape ops).
+//!
+//! Training normalises with the one-pass biased variance `E[x^2] - E[x]^2` (accumulated in f64),
+//! as the FtFoot reference's SyncBatchNorm does; the caller updates its running statistics with
+//! `update_running_stats`, choosing the biased variance (the reference) or the unbiased one
+//! (`torch.nn.BatchNorm2d`).
+
+use rayon::prelude::*;
+
+use crate::ops::conv::nchw;
+use crate::tape::{needs_grad, record};
+use crate::{Error, Float, Result, Tensor};
+
+/// Which statistics normalise the input.
+#[derive(Clone, Copy, Debug)]
+pub enum BatchNormMode<'a, T> {
+    /// The statistics of this batch; they are returned so the caller can track them.
+    Train { eps: f64 },
+    /// Fixed running statistics, one value per channel.
+    Eval {
+        running_mean: &'a [T],
+        running_var: &'a [T],
+        eps: f64,
+    },
+}
+
+/// Per-channel statistics of one training batch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchStats<T> {
+    pub mean: Vec<T>,
+    pub var_biased: Vec<T>,
+    pub var_unbiased: Vec<T>,
+}
+
+/// `running = (1 - momentum) * running + momentum * batch`, with the biased or the unbiased
+/// batch variance for the running variance.
+pub fn update_running_stats<T: Float>(
+    running_mean: &mut [T],
+    running_var: &mut [T],
+    stats: &BatchStats<T>,
+    momentum: f64,
+    unbiased: bool,
+) {
+    assert_eq!(
+        running_mean.len(),
+        stats.mean.len(),
+        "running mean has the wrong channel count"
+    );
+    assert_eq!(
+        running_var.len(),
+        stats.mean.len(),
+        "running var has the wrong channel count"
+    );
+    let var = if unbiased {
+        &stats.var_unbiased
+    } else {
+        &stats.var_biased
+    };
+    let (m, keep) = (T::from_f64(momentum), T::from_f64(1.0 - momentum));
+    for (r, v) in running_mean.iter_mut().zip(&stats.mean) {
+        *r = keep * *r + m * *v;
+    }
+    for (r, v) in running_var.iter_mut().zip(var) {
+        *r = keep * *r + m * *v;
+    }
+}
+
+/// Per-channel `(sum, sum of squares)` of `x` over batch and pixels, in f64.
+fn channel_moments<T: Float>(x: &[T], [b, c, h, w]: [usize; 4]) -> Vec<(f64, f64)> {
+    let plane = h * w;
+    (0..c)
+        .into_par_iter()
+        .map(|ch| {
+            let (mut s, mut q) = (0.0, 0.0);
+            for bi in 0..b {
+                for v in &x[(bi * c + ch) * plane..(bi * c + ch + 1) * plane] {
+                    let v = v.to_f64();
+                    s += v;
+                    q += v * v;
+                }
+            }
+            (s, q)
+        })
+        .collect()
+}
+
+/// Per-channel `(sum dy, sum dy * xhat)` where `xhat = (x - mean) * invstd`, in f64.
+fn grad_moments<T: Float>(
+    x: &[T],
+    dy: &[T],
+    mean: &[T],
+    invstd: &[T],
+    dims: [usize; 4],
+) -> Vec<(f64, f64)> {
+    let [b, c, h, w] = dims;
+    let plane = h * w;
+    (0..c)
+        .into_par_iter()
+        .map(|ch| {
+            let (m, is) = (mean[ch].to_f64(), invstd[ch].to_f64());
+            let (mut sd, mut sdx) = (0.0, 0.0);
+            for bi in 0..b {
+                let r = (bi * c + ch) * plane..(bi * c + ch + 1) * plane;
+                for (x, g) in x[r.clone()].iter().zip(&dy[r]) {
+                    let g = g.to_f64();
+                    sd += g;
+                    sdx += g * (x.to_f64() - m) * is;
+                }
+            }
+            (sd, sdx)
+        })
+        .collect()
+}
+
+/// `out[plane of (b, c)] = f(c, x plane, other plane)` in parallel over planes.
+fn per_plane<T: Float>(
+    x: &[T],
+    other: &[T],
+    channels: usize,
+    plane: usize,
+    f: impl Fn(usize, &mut [T], &[T], &[T]) + Sync,
+) -> Vec<T> {
+    let mut out = vec![T::ZERO; x.len()];
+    out.par_chunks_mut(plane.max(1))
+        .enumerate()
+        .for_each(|(i, o)| {
+            let r = i * plane..(i + 1) * plane;
+            let other = if other.is_empty() {
+                &[][..]
+            } else {
+                &other[r.clone()]
+            };
+            f(i % channels, o, &x[r], other)
+        });
+    out
+}
+
+impl<T: Float> Tensor<T> {
+    /// Batch normalisation of an NCHW tensor with optional per-channel `gamma` and `beta`.
+    /// In `Train` mode also returns the batch statistics.
+    pub fn batch_norm2d(
+        &self,
+        gamma: Option<&Tensor<T>>,
+        beta: Option<&Tensor<T>>,
+        mode: BatchNormMode<'_, T>,
+    ) -> Result<(Tensor<T>, Option<BatchStats<T>>)> {
+        const OP: &str = "batch_norm2d";
+        let dims = nchw(OP, self)?;
+        let [b, c, h, w] = dims;
+        let count = b * h * w;
+        for p in [gamma, beta].into_iter().flatten() {
+            if p.shape() != [c] {
+                return Err(Error::ShapeMismatch {
+                    op: OP,
+                    lhs: self.shape().to_vec(),
+                    rhs: p.shape().to_vec(),
+                });
+            }
+        }
+        let (mean, var, eps, stats) = match mode {
+            BatchNormMode::Train { eps } => {
+                if count < 2 {
+                    return Err(Error::invalid(
+                        OP,
+                        format!(
+                            "training needs more than one value per channel, got shape {:?}",
+                            self.shape()
+                        ),
+                    ));
+                }
+                let n = count as f64;
+                let moments = channel_moments(self.data(), dims);
+                let mean: Vec<f64> = moments.iter().map(|(s, _)| s / n).collect();
+                let var: Vec<f64> = moments
+                    .iter()
+                    .zip(&mean)
+                    .map(|((_, q), m)| (q / n - m * m).max(0.0))
+                    .collect();
+                let stats = BatchStats {
+                    mean: mean.iter().map(|&v| T::from_f64(v)).collect(),
+                    var_biased: var.iter().map(|&v| T::from_f64(v)).collect(),
+                    var_unbiased: var
+                        .iter()
+                        .map(|&v| T::from_f64(v * n / (n - 1.0)))
+                        .collect(),
+                };
+                (mean, var, eps, Some(stats))
+            }
+            BatchNormMode::Eval {
+                running_mean,
+                running_var,
+                eps,
+            } => {
+                if running_mean.len() != c || running_var.len() != c {
+                    return Err(Error::invalid(
+                        OP,
+                        format!(
+                            "running statistics of lengths {} and {} for {c} channels",
+                            running_mean.len(),
+                            running_var.len()
+                        ),
+                    ));
+                }
+                let f = |v: &[T]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+                (f(running_mean), f(running_var), eps, None)
+            }
+        };
+        let train = stats.is_some();
+        let to_t = |v: &[f64]| v.iter().map(|&x| T::from_f64(x)).collect::<Vec<T>>();
+        let invstd = to_t(
+            &var.iter()
+                .map(|v| 1.0 / (v + eps).sqrt())
+                .collect::<Vec<f64>>(),
+        );
+        let mean = to_t(&mean);
+        let gam: Vec<T> = gamma.map_or_else(|| vec![T::ONE; c], |g| g.data().to_vec());
+        let bet: Vec<T> = beta.map_or_else(|| vec![T::ZERO; c], |g| g.data().to_vec());
+        let y = per_plane(self.data(), &[], c, h * w, |ch, o, x, _| {
+            let (m, s, bb) = (mean[ch], invstd[ch] * gam[ch], bet[ch]);
+            o.iter_mut()
+                .zip(x)
+                .for_each(|(o, x)| *o = (*x - m) * s + bb);
+        });
+        let y = Tensor::from_parts(y, self.shape().to_vec());
+        let mut inputs = vec![self];
+        inputs.extend(gamma);
+        inputs.extend(beta);
+        if !needs_grad(&inputs) {
+            return Ok((y, stats));
+        }
+        let x = self.detach();
+        let (has_gamma, has_beta) = (gamma.is_some(), beta.is_some());
+        let y = record(OP, y, &inputs, move |dy, needs| {
+            let moments = grad_moments(x.data(), &dy, &mean, &invstd, dims);
+            let n = count as f64;
+            let dx = needs[0].then(|| {
+                per_plane(x.data(), &dy, c, h * w, |ch, o, x, dy| {
+                    let (m, is) = (mean[ch], invstd[ch]);
+                    let k = gam[ch] * is;
+                    if train {
+                        let mean_dy = T::from_f64(moments[ch].0 / n);
+                        let mean_dy_xhat = T::from_f64(moments[ch].1 / n);
+                        for ((o, x), g) in o.iter_mut().zip(x).zip(dy) {
+                            let xhat = (*x - m) * is;
+                            *o = k * (*g - mean_dy - xhat * mean_dy_xhat);
+                        }
+                    } else {
+                        o.iter_mut().zip(dy).for_each(|(o, g)| *o = k * *g);
+                    }
+                })
+            });
+            let mut grads = vec![dx];
+            let mut slot = 1;
+            if has_gamma {
+                grads.push(needs[slot].then(|| moments.iter().map(|m| T::from_f64(m.1)).collect()));
+                slot += 1;
+            }
+            if has_beta {
+                grads.push(needs[slot].then(|| moments.iter().map(|m| T::from_f64(m.0)).collect()));
+            }
+            grads
+        })?;
+        Ok((y, stats))
+    }
+}
