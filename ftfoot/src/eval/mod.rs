@@ -3,4 +3,5 @@
 pub mod metrics;
 pub mod plot;
 
+
 pub use metrics::{Confusion, FreespaceScores, ThresholdSweep};
