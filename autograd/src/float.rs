@@ -97,6 +97,7 @@ fn faer_gemm<T: faer::traits::ComplexField + Copy>(
         faer::Accum::Replace
     };
     faer::linalg::matmul::matmul(out, beta, lhs, rhs, alpha, par);
+    crate::simd_state::after_gemm(par);
 }
 
 macro_rules! impl_float {

@@ -9,16 +9,19 @@
 //! assert_eq!(grads.get(&x).unwrap().data(), &[2.0, 4.0, 6.0]);
 //! ```
 
+pub mod denormals;
 pub mod error;
 pub mod float;
 pub mod gradcheck;
 pub mod ops;
 pub mod shape;
+pub mod simd_state;
 pub mod tape;
 pub mod tensor;
 
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
+pub use ops::random_walk::{random_walk, RandomWalkMode};
 pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
 pub use tensor::Tensor;

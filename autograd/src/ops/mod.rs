@@ -2,8 +2,11 @@
 //! See README.md in this folder for the convention.
 
 pub mod broadcast;
+pub mod channel_mix;
 pub mod elementwise;
+pub mod local_conv;
 pub mod matmul;
+pub mod random_walk;
 pub mod reduce;
 
 use rayon::prelude::*;
