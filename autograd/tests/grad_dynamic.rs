@@ -9,21 +9,27 @@ const TOL: f64 = 1e-6;
 /// off by ~1e-6 relative (the exact-gradient comparison in equivalence.rs is the tight check).
 const SOFTMAX_TOL: f64 = 1e-5;
 
-fn check_tol(
+fn check_with(
     f: impl Fn(&[Tensor<f64>]) -> autograd::Result<Tensor<f64>>,
     xs: &[Tensor<f64>],
+    eps: f64,
     tol: f64,
 ) {
-    let report = gradcheck(f, xs, GradcheckOptions::default()).unwrap();
-    report.check(tol).unwrap();
+    let opts = GradcheckOptions {
+        eps,
+        ..GradcheckOptions::default()
+    };
+    gradcheck(f, xs, opts).unwrap().check(tol).unwrap();
 }
 
+/// For ops linear in each input (local_conv2d, channel_mix) a central difference is exact for
+/// any step, so a large step keeps rounding noise (~1e-16 |L| / eps) far below the tolerance.
 fn check(f: impl Fn(&[Tensor<f64>]) -> autograd::Result<Tensor<f64>>, xs: &[Tensor<f64>]) {
-    check_tol(f, xs, TOL);
+    check_with(f, xs, 1e-3, TOL);
 }
 
 fn check_walk(f: impl Fn(&[Tensor<f64>]) -> autograd::Result<Tensor<f64>>, xs: &[Tensor<f64>]) {
-    check_tol(f, xs, SOFTMAX_TOL);
+    check_with(f, xs, 1e-6, SOFTMAX_TOL);
 }
 
 fn normal(shape: &[usize], std: f64, seed: u64) -> Tensor<f64> {
@@ -76,11 +82,11 @@ proptest! {
 #[test]
 fn random_walk_with_one_feature_map_for_all_three_roles() {
     let f = normal(&[1, 3, 10], 1.0, 7);
-    check(
+    check_walk(
         |t| random_walk(&t[0], &t[0], &t[0], RandomWalkMode::Full),
         std::slice::from_ref(&f),
     );
-    check(
+    check_walk(
         |t| random_walk(&t[0], &t[0], &t[0], RandomWalkMode::Blocked { rows: 3 }),
         std::slice::from_ref(&f),
     );
