@@ -129,7 +129,12 @@ fn channel_mix_shape(x: &[usize], m: &[usize]) -> Result<ChannelMixShape> {
             per_pixel: false,
         });
     }
-    if m.len() == x.len() && m.len() > 3 && m[2..] == x[2..] && inputs > 0 && m[1].is_multiple_of(inputs) {
+    if m.len() == x.len()
+        && m.len() > 3
+        && m[2..] == x[2..]
+        && inputs > 0
+        && m[1].is_multiple_of(inputs)
+    {
         return Ok(ChannelMixShape {
             batch,
             inputs,
