@@ -90,7 +90,7 @@ impl Rule {
                 dampening,
                 nesterov,
             } => {
-                if !(momentum >= 0.0) {
+                if !non_negative(momentum) {
                     return bad(format!("momentum must be >= 0, got {momentum}"));
                 }
                 if nesterov && (momentum <= 0.0 || dampening != 0.0) {
@@ -103,7 +103,7 @@ impl Rule {
                 if !(0.0..1.0).contains(&beta1) || !(0.0..1.0).contains(&beta2) {
                     return bad(format!("betas must be in [0, 1), got ({beta1}, {beta2})"));
                 }
-                if !(eps >= 0.0) {
+                if !non_negative(eps) {
                     return bad(format!("eps must be >= 0, got {eps}"));
                 }
             }
@@ -169,7 +169,7 @@ impl<T: Float> Optimizer<T> {
             state: HashMap::new(),
         };
         for g in groups {
-            if !(g.lr >= 0.0) || !(g.weight_decay >= 0.0) {
+            if !non_negative(g.lr) || !non_negative(g.weight_decay) {
                 return Err(Error::optimizer(
                     rule.name(),
                     format!("lr and weight decay must be >= 0, got {g:?}"),
@@ -358,6 +358,11 @@ impl<T: Float> Optimizer<T> {
         }
         Ok(())
     }
+}
+
+/// `x >= 0`, false for NaN (so that NaN settings are refused).
+fn non_negative(x: f64) -> bool {
+    x >= 0.0
 }
 
 #[allow(clippy::too_many_arguments)]
