@@ -182,6 +182,12 @@ impl<T: Float> Tape<T> {
     /// Runs backward from the scalar `root` and returns the gradient of every leaf it reaches.
     /// The closures on the way are consumed and freed.
     pub fn backward(&self, root: &Tensor<T>) -> Result<Gradients<T>> {
+        self.backward_retaining(root, &[])
+    }
+
+    /// As `backward`, and also keeps the gradient of each recorded intermediate in `retain`
+    /// (PyTorch's `retain_grad`), found afterwards with `Gradients::get`.
+    pub fn backward_retaining(&self, root: &Tensor<T>, retain: &[&Tensor<T>]) -> Result<Gradients<T>> {
         let node = root.node.as_ref().ok_or_else(|| Error::Backward {
             message: "the tensor is not recorded on a tape (no input requires a gradient)".into(),
         })?;
@@ -203,9 +209,18 @@ impl<T: Float> Tape<T> {
         let mut grads: Vec<Option<Vec<T>>> = (0..=node.id).map(|_| None).collect();
         grads[node.id] = Some(vec![T::ONE]);
         let mut leaves = HashMap::new();
+        let retained: std::collections::HashSet<usize> = retain
+            .iter()
+            .filter_map(|t| t.node.as_ref())
+            .filter(|n| n.on(self) && n.generation == s.generation)
+            .map(|n| n.id)
+            .collect();
         for id in (0..=node.id).rev() {
             let Some(g) = grads[id].take() else { continue };
             let n = &mut s.nodes[id];
+            if retained.contains(&id) {
+                leaves.insert(id, Tensor::from_parts(g.clone(), n.shape.clone()));
+            }
             if n.inputs.is_empty() && n.backward.is_none() && !n.consumed {
                 leaves.insert(id, Tensor::from_parts(g, n.shape.clone()));
                 continue;
@@ -276,7 +291,8 @@ pub struct Gradients<T: Float> {
 }
 
 impl<T: Float> Gradients<T> {
-    /// The gradient of a leaf made by `Tape::leaf` or `Tape::param`.
+    /// The gradient of a leaf made by `Tape::leaf` or `Tape::param`, or of an intermediate
+    /// named in `Tape::backward_retaining`.
     pub fn get(&self, leaf: &Tensor<T>) -> Option<&Tensor<T>> {
         let n = leaf.node.as_ref()?;
         if !n.on(&self.tape) || n.generation != self.generation {
@@ -412,6 +428,17 @@ mod tests {
         assert!(matches!(a.add(&b), Err(Error::TapeMismatch { .. })));
         let v = a.mul_scalar(2.0).unwrap().broadcast_to(&[3]).unwrap();
         assert!(matches!(t1.backward(&v), Err(Error::Backward { .. })));
+    }
+
+    #[test]
+    fn retained_intermediates_get_their_gradient() {
+        let tape = Tape::new();
+        let x = tape.leaf(&t(&[1.0, 2.0], &[2]));
+        let h = x.mul_scalar(3.0).unwrap();
+        let y = h.mul(&h).unwrap().sum().unwrap(); // dy/dh = 2h = 6x
+        let g = tape.backward_retaining(&y, &[&h]).unwrap();
+        assert_eq!(g.get(&h).unwrap().data(), &[6.0, 12.0]);
+        assert_eq!(g.get(&x).unwrap().data(), &[18.0, 36.0]);
     }
 
     #[test]

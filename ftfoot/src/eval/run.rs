@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use autograd::{Float, Tape, Tensor};
 use indicatif::ProgressBar;
+use layers::Module;
 use serde::Serialize;
 
 use crate::data::{FrameSource, Sample};
