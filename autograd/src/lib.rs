@@ -9,21 +9,24 @@
 //! assert_eq!(grads.get(&x).unwrap().data(), &[2.0, 4.0, 6.0]);
 //! ```
 
+pub mod denormals;
 pub mod error;
 pub mod float;
 pub mod gradcheck;
 pub mod npy;
 pub mod ops;
 pub mod shape;
+pub mod simd_state;
 pub mod tape;
 pub mod tensor;
 
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};
-pub use ops::loss::{BceOptions, CrossEntropyOptions, Reduction};
 pub use ops::conv::Conv2dParams;
 pub use ops::conv_transpose::ConvTranspose2dParams;
+pub use ops::loss::{BceOptions, CrossEntropyOptions, Reduction};
 pub use ops::norm::{update_running_stats, BatchNormMode, BatchStats};
+pub use ops::random_walk::{random_walk, RandomWalkMode};
 pub use tape::{Gradients, NoGradGuard, ParamId, Tape};
 pub use tensor::Tensor;

@@ -2,18 +2,21 @@
 //! See README.md in this folder for the convention.
 
 pub mod broadcast;
+pub mod channel_mix;
 pub mod conv;
 pub mod conv_transpose;
 pub mod dropout;
 pub mod elementwise;
+pub mod local_conv;
 pub mod loss;
 pub mod matmul;
 pub mod norm;
 pub mod pool;
+pub mod random_walk;
 pub mod reduce;
+pub mod resize;
 pub mod shape;
 pub mod softmax;
-pub mod resize;
 
 use rayon::prelude::*;
 
