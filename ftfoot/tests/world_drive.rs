@@ -30,14 +30,22 @@ fn every_class_occurs_in_the_default_world() {
             fractions[class as usize]
         );
     }
-    assert!(world.forest.trees.len() > 50, "{} trees", world.forest.trees.len());
+    assert!(
+        world.forest.trees.len() > 50,
+        "{} trees",
+        world.forest.trees.len()
+    );
 }
 
 #[test]
 fn platforms_see_different_ground_truth() {
     let p = default_world();
     let frac = |k| p.trav(k).passable_fraction();
-    let (w, a, s) = (frac(PlatformKind::Warthog), frac(PlatformKind::Atv), frac(PlatformKind::Small));
+    let (w, a, s) = (
+        frac(PlatformKind::Warthog),
+        frac(PlatformKind::Atv),
+        frac(PlatformKind::Small),
+    );
     assert!(s < w && s < a, "small {s} warthog {w} atv {a}");
     assert!(s > 0.2, "small UGV can stand on only {s} of the map");
     // Rubble is passable for the ATV only, mud for the Warthog only.
@@ -52,7 +60,10 @@ fn platforms_see_different_ground_truth() {
             }
         }
     }
-    assert!(rubble[1] > 0 && rubble[0] == 0 && rubble[2] == 0, "rubble {rubble:?}");
+    assert!(
+        rubble[1] > 0 && rubble[0] == 0 && rubble[2] == 0,
+        "rubble {rubble:?}"
+    );
     assert!(mud[0] > 0 && mud[1] == 0 && mud[2] == 0, "mud {mud:?}");
 }
 
@@ -68,16 +79,32 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
         let clearance = trav.clearance();
         for w in drive.path.windows(2) {
             for f in [0.0, 0.5] {
-                let (x, y) = (w[0][0] + f * (w[1][0] - w[0][0]), w[0][1] + f * (w[1][1] - w[0][1]));
-                assert!(trav.passable_at(x, y), "{} enters a blocked cell at ({x}, {y})", kind.name());
+                let (x, y) = (
+                    w[0][0] + f * (w[1][0] - w[0][0]),
+                    w[0][1] + f * (w[1][1] - w[0][1]),
+                );
+                assert!(
+                    trav.passable_at(x, y),
+                    "{} enters a blocked cell at ({x}, {y})",
+                    kind.name()
+                );
                 let k = trav.index(x, y).unwrap();
                 assert!(clearance[k] >= route_margin(&trav.platform) - 0.15);
             }
         }
-        let step = drive.path.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]));
+        let step = drive
+            .path
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]));
         let expected = trav.platform.speed * 0.1;
-        assert!(step.clone().all(|s| s <= expected * 1.01), "speed above cruise");
-        assert!(step.sum::<f32>() > 0.9 * expected * 599.0, "the platform stood still");
+        assert!(
+            step.clone().all(|s| s <= expected * 1.01),
+            "speed above cruise"
+        );
+        assert!(
+            step.sum::<f32>() > 0.9 * expected * 599.0,
+            "the platform stood still"
+        );
 
         // The reference's footprint disc, in future LiDAR frames, checked in the world.
         let (mut total, mut good) = (0usize, 0usize);
@@ -95,7 +122,12 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
             }
         }
         let frac = good as f32 / total as f32;
-        assert!(frac >= 0.95, "{}: only {:.1}% of footprint points on passable ground", kind.name(), 100.0 * frac);
+        assert!(
+            frac >= 0.95,
+            "{}: only {:.1}% of footprint points on passable ground",
+            kind.name(),
+            100.0 * frac
+        );
         // One metre below the LiDAR is the ground (within the terrain's local relief).
         let ground_gap: f32 = drive
             .poses
@@ -106,6 +138,10 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
             })
             .sum::<f32>()
             / drive.poses.len() as f32;
-        assert!(ground_gap < 0.1, "{}: LiDAR floats {ground_gap} m off the ground", kind.name());
+        assert!(
+            ground_gap < 0.1,
+            "{}: LiDAR floats {ground_gap} m off the ground",
+            kind.name()
+        );
     }
 }

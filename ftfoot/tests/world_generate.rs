@@ -59,7 +59,11 @@ fn same_seed_gives_byte_identical_output_and_another_seed_does_not() {
     assert!(fa.len() > 40, "only {} files", fa.len());
     assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>());
     for (path, bytes) in &fa {
-        assert!(bytes == &fb[path], "{} differs between identical runs", path.display());
+        assert!(
+            bytes == &fb[path],
+            "{} differs between identical runs",
+            path.display()
+        );
     }
     let jpg = Path::new("00000/pylon_camera_node/frame000003-1600000000_300.jpg");
     assert_ne!(fa[jpg], fc[jpg], "a different seed gave the same image");
@@ -79,12 +83,19 @@ fn rellis_layout_has_the_reference_files_and_formats() {
     assert_eq!((img.width(), img.height()), (160, 90));
     for k in 0..6 {
         let bin = std::fs::read(seq.join(format!("os1_cloud_node_kitti_bin/{k:06}.bin"))).unwrap();
-        assert_eq!(bin.len(), 16 * 128 * 16, "scan {k}: organised 16 x 128 points of 4 f32");
+        assert_eq!(
+            bin.len(),
+            16 * 128 * 16,
+            "scan {k}: organised 16 x 128 points of 4 f32"
+        );
     }
     let poses = std::fs::read_to_string(seq.join("poses.txt")).unwrap();
     assert_eq!(poses.lines().count(), 6);
     for line in poses.lines() {
-        let v: Vec<f64> = line.split_whitespace().map(|t| t.parse().unwrap()).collect();
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|t| t.parse().unwrap())
+            .collect();
         assert_eq!(v.len(), 12);
         // Rotation rows are unit vectors.
         for r in 0..3 {
@@ -93,7 +104,10 @@ fn rellis_layout_has_the_reference_files_and_formats() {
         }
     }
     let info = std::fs::read_to_string(seq.join("camera_info.txt")).unwrap();
-    let k: Vec<f32> = info.split_whitespace().map(|t| t.parse().unwrap()).collect();
+    let k: Vec<f32> = info
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
     assert_eq!(k.len(), 4);
     assert!((k[0] - cfg.rig.camera.fx).abs() < 1e-3 && (k[3] - cfg.rig.camera.cy).abs() < 1e-3);
     let yaml = std::fs::read_to_string(seq.join("transforms.yaml")).unwrap();
@@ -113,10 +127,21 @@ fn rellis_layout_has_the_reference_files_and_formats() {
     let depth = image::open(w.join("depth/frame000005-1600000000_500.png")).unwrap();
     assert_eq!(depth.color(), image::ColorType::L16);
     // Decodes to metres: the nearest ground is a few metres ahead, nothing beyond 150 m.
-    let metres: Vec<f32> = depth.into_luma16().pixels().map(|p| p.0[0] as f32 / 256.0).collect();
+    let metres: Vec<f32> = depth
+        .into_luma16()
+        .pixels()
+        .map(|p| p.0[0] as f32 / 256.0)
+        .collect();
     let max = metres.iter().copied().fold(0.0, f32::max);
-    let min = metres.iter().copied().filter(|&d| d > 0.0).fold(f32::MAX, f32::min);
-    assert!(max <= 150.0 && min > 0.5 && min < 10.0, "depth range {min}..{max} m");
+    let min = metres
+        .iter()
+        .copied()
+        .filter(|&d| d > 0.0)
+        .fold(f32::MAX, f32::min);
+    assert!(
+        max <= 150.0 && min > 0.5 && min < 10.0,
+        "depth range {min}..{max} m"
+    );
     let path_csv = std::fs::read_to_string(w.join("driven_path.csv")).unwrap();
     assert_eq!(path_csv.lines().count(), 7);
     assert!(w.join("README.md").exists() && w.join("costmap/meta.json").exists());
@@ -131,12 +156,21 @@ fn orfd_layout_has_the_reference_files_and_formats() {
     let split = out.join("Final_Dataset/training");
     let ts = "1700000000200";
     let rgb = image::open(split.join(format!("image_data/{ts}.png"))).unwrap();
-    assert_eq!((rgb.width(), rgb.height(), rgb.color()), (160, 90, image::ColorType::Rgb8));
-    let sparse = image::open(split.join(format!("sparse_depth/{ts}.png"))).unwrap().into_luma16();
-    let dense = image::open(split.join(format!("dense_depth/{ts}.png"))).unwrap().into_luma16();
+    assert_eq!(
+        (rgb.width(), rgb.height(), rgb.color()),
+        (160, 90, image::ColorType::Rgb8)
+    );
+    let sparse = image::open(split.join(format!("sparse_depth/{ts}.png")))
+        .unwrap()
+        .into_luma16();
+    let dense = image::open(split.join(format!("dense_depth/{ts}.png")))
+        .unwrap()
+        .into_luma16();
     // Sparse LiDAR depth agrees with the dense ray-cast depth, except where beams pass
     // through reeds (class 35) that the camera sees.
-    let class = image::open(out.join(format!("world/class/{ts}.png"))).unwrap().into_luma8();
+    let class = image::open(out.join(format!("world/class/{ts}.png")))
+        .unwrap()
+        .into_luma8();
     let (mut lit, mut agree) = (0, 0);
     for ((s, d), c) in sparse.pixels().zip(dense.pixels()).zip(class.pixels()) {
         let (s, d) = (s.0[0] as f32 / 256.0, d.0[0] as f32 / 256.0);
@@ -146,20 +180,35 @@ fn orfd_layout_has_the_reference_files_and_formats() {
         }
     }
     assert!(lit > 40, "{lit} sparse depth pixels off reeds");
-    assert!(agree as f32 > 0.9 * lit as f32, "{agree} of {lit} sparse pixels agree");
+    assert!(
+        agree as f32 > 0.9 * lit as f32,
+        "{agree} of {lit} sparse pixels agree"
+    );
     let gt = image::open(split.join(format!("gt_image/{ts}_fillcolor.png"))).unwrap();
     assert_eq!(gt.color(), image::ColorType::L8);
     let calib = std::fs::read_to_string(split.join(format!("calib/{ts}.txt"))).unwrap();
     let lines: Vec<&str> = calib.split('\n').collect();
-    let counts = [("cam_K:", 9), ("cam_RT:", 16), ("lidar_R:", 9), ("lidar_T:", 3)];
+    let counts = [
+        ("cam_K:", 9),
+        ("cam_RT:", 16),
+        ("lidar_R:", 9),
+        ("lidar_T:", 3),
+    ];
     assert_eq!(lines.len(), 4);
     for (line, (key, n)) in lines.iter().zip(counts) {
-        assert!(line.starts_with(key) && line.ends_with(' '), "line {line:?}");
+        assert!(
+            line.starts_with(key) && line.ends_with(' '),
+            "line {line:?}"
+        );
         assert_eq!(line.split_whitespace().count(), n + 1);
     }
     let bin = std::fs::read(split.join(format!("lidar_data/{ts}.bin"))).unwrap();
-    assert!(!bin.is_empty() && bin.len() % 20 == 0, "ORFD points are 5 f32");
-    let pose = std::fs::read_to_string(out.join("ORFD-custom/training/pose/pose_17000000.csv")).unwrap();
+    assert!(
+        !bin.is_empty() && bin.len().is_multiple_of(20),
+        "ORFD points are 5 f32"
+    );
+    let pose =
+        std::fs::read_to_string(out.join("ORFD-custom/training/pose/pose_17000000.csv")).unwrap();
     assert_eq!(pose.lines().count(), 6);
     assert!(pose.lines().all(|l| l.split(',').count() == 16));
     std::fs::remove_dir_all(out).unwrap();

@@ -33,7 +33,12 @@ fn assert_depth_matches_plane(a: f32, b: f32, c: f32) {
     };
     let lidar = level_pose(20.0, 30.0, a * 20.0 + b * 30.0 + c + 1.0);
     let cam_pose = lidar * rig.camera_in_lidar();
-    let render = render_frame(&world, &cam_pose, &rig.camera, &Conditions::preset(Lighting::Day, 0.0));
+    let render = render_frame(
+        &world,
+        &cam_pose,
+        &rig.camera,
+        &Conditions::preset(Lighting::Day, 0.0),
+    );
     let o = cam_pose.translation.vector;
     let mut checked = 0;
     for row in 0..90 {
@@ -74,14 +79,26 @@ fn depth_equals_analytic_distance_on_a_slope() {
 
 #[test]
 fn lidar_points_land_on_pixels_whose_depth_agrees() {
-    let world = World::generate(5, &WorldConfig { size_m: 80.0, cell_m: 0.1 }).unwrap();
+    let world = World::generate(
+        5,
+        &WorldConfig {
+            size_m: 80.0,
+            cell_m: 0.1,
+        },
+    )
+    .unwrap();
     let rig = Rig::default();
     let (x, y) = (40.0, 40.0);
     let ground = world.ground.height(x, y);
     let yaw = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7);
     let lidar_pose = Isometry3::from_parts(Translation3::new(x, y, ground + rig.lidar_height), yaw);
     let cam_pose = lidar_pose * rig.camera_in_lidar();
-    let render = render_frame(&world, &cam_pose, &rig.camera, &Conditions::preset(Lighting::Day, 0.0));
+    let render = render_frame(
+        &world,
+        &cam_pose,
+        &rig.camera,
+        &Conditions::preset(Lighting::Day, 0.0),
+    );
     let lidar = LidarConfig {
         range_noise: 0.0,
         reed_pass: 0.0,
@@ -105,5 +122,9 @@ fn lidar_points_land_on_pixels_whose_depth_agrees() {
     }
     assert!(projected > 1000, "only {projected} points in view");
     let frac = agree as f32 / projected as f32;
-    assert!(frac > 0.95, "only {:.1}% of projected points agree with the depth", 100.0 * frac);
+    assert!(
+        frac > 0.95,
+        "only {:.1}% of projected points agree with the depth",
+        100.0 * frac
+    );
 }

@@ -12,7 +12,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "ftfoot", version, about = "Follow the Footprints: data, training, evaluation and planning")]
+#[command(
+    name = "ftfoot",
+    version,
+    about = "Follow the Footprints: data, training, evaluation and planning"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -128,7 +132,10 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
         CameraArg::Orfd => CameraConfig::orfd_like(640, 360),
         CameraArg::Rellis => CameraConfig::rellis(),
     };
-    let (w, h) = (a.width.unwrap_or(preset.width), a.height.unwrap_or(preset.height));
+    let (w, h) = (
+        a.width.unwrap_or(preset.width),
+        a.height.unwrap_or(preset.height),
+    );
     cfg.rig.camera = CameraConfig {
         mount_height: base.rig.camera.mount_height,
         ..preset.resized(w, h)
@@ -138,14 +145,19 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
 
 fn run_generate(a: &GenerateArgs) -> Result<(), String> {
     let cfg = generate_config(a);
-    eprintln!("{}", serde_json::to_string_pretty(&cfg).map_err(|e| e.to_string())?);
+    eprintln!(
+        "{}",
+        serde_json::to_string_pretty(&cfg).map_err(|e| e.to_string())?
+    );
     let bar = ProgressBar::new(cfg.frames as u64);
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} frames ({eta} left)")
-            .map_err(|e| e.to_string())?,
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} frames ({eta} left)",
+        )
+        .map_err(|e| e.to_string())?,
     );
-    let summary = generate(&cfg, &a.out, &|done| bar.set_position(done as u64))
-        .map_err(|e| e.to_string())?;
+    let summary =
+        generate(&cfg, &a.out, &|done| bar.set_position(done as u64)).map_err(|e| e.to_string())?;
     bar.finish();
     eprintln!(
         "wrote {} frames, {:.1} m driven, into {}",

@@ -87,9 +87,7 @@ impl CameraConfig {
 
     /// The 3×3 intrinsic matrix K.
     pub fn k(&self) -> Matrix3<f32> {
-        Matrix3::new(
-            self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0,
-        )
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
 
     /// Ray direction in the camera frame through the centre of pixel (col, row), scaled so
@@ -168,8 +166,13 @@ mod tests {
         let p = rig.lidar_to_camera() * ahead;
         let (u, v, depth) = cam.project(&p).expect("in view");
         assert!((u as f32 - cam.cx).abs() <= 1.0);
-        assert!((v as f32) < cam.cy, "pitched down: horizon above centre, v {v}");
-        assert!((depth - (10.0 - cam.mount_forward) * cam.pitch_deg.to_radians().cos()).abs() < 0.05);
+        assert!(
+            (v as f32) < cam.cy,
+            "pitched down: horizon above centre, v {v}"
+        );
+        assert!(
+            (depth - (10.0 - cam.mount_forward) * cam.pitch_deg.to_radians().cos()).abs() < 0.05
+        );
         // A point to the left lands left of centre.
         let left = rig.lidar_to_camera() * Point3::new(10.0, 2.0, 0.0);
         assert!(cam.project(&left).unwrap().0 < u);

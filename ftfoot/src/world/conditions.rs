@@ -112,7 +112,8 @@ impl Conditions {
         let glow = d.dot(&self.sun_direction()).max(0.0).powi(48) * self.sun_intensity * 0.6;
         let mut c = [0.0; 3];
         for (k, v) in c.iter_mut().enumerate() {
-            *v = self.sky_horizon[k] + (self.sky_zenith[k] - self.sky_horizon[k]) * up
+            *v = self.sky_horizon[k]
+                + (self.sky_zenith[k] - self.sky_horizon[k]) * up
                 + glow * self.sun_colour[k];
         }
         c

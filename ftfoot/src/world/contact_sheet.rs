@@ -22,7 +22,11 @@ pub fn contact_sheet(seed: u64, path: &Path) -> Result<(), WorldError> {
     let platforms = [PlatformKind::Warthog, PlatformKind::Small];
     let (pw, ph) = (cfg.rig.camera.width / 2, cfg.rig.camera.height / 2);
     let columns = 2 + platforms.len() as u32;
-    let rows = [(40, Lighting::Day), (140, Lighting::Dusk), (240, Lighting::Dark)];
+    let rows = [
+        (40, Lighting::Day),
+        (140, Lighting::Dusk),
+        (240, Lighting::Dark),
+    ];
     let (sw, sh) = (pw * columns, ph * rows.len() as u32);
     let mut sheet = vec![0u8; (3 * sw * sh) as usize];
     for (r, &(frame, lighting)) in rows.iter().enumerate() {
@@ -83,7 +87,8 @@ fn half(rgb: &[u8], w: u32, h: u32) -> Vec<u8> {
         for x in 0..hw {
             for k in 0..3 {
                 let at = |dx: usize, dy: usize| rgb[3 * ((2 * y + dy) * w + 2 * x + dx) + k] as u32;
-                out[3 * (y * hw + x) + k] = ((at(0, 0) + at(1, 0) + at(0, 1) + at(1, 1) + 2) / 4) as u8;
+                out[3 * (y * hw + x) + k] =
+                    ((at(0, 0) + at(1, 0) + at(0, 1) + at(1, 1) + 2) / 4) as u8;
             }
         }
     }

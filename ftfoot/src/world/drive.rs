@@ -269,7 +269,12 @@ impl<'a> Planner<'a> {
 }
 
 /// Laplacian smoothing that never moves a point closer than `margin` to a blocked cell.
-fn smooth_route(route: &[[f32; 2]], trav: &Traversability, clearance: &[f32], margin: f32) -> Vec<[f32; 2]> {
+fn smooth_route(
+    route: &[[f32; 2]],
+    trav: &Traversability,
+    clearance: &[f32],
+    margin: f32,
+) -> Vec<[f32; 2]> {
     let mut pts = route.to_vec();
     for _ in 0..30 {
         let prev = pts.clone();
@@ -278,7 +283,10 @@ fn smooth_route(route: &[[f32; 2]], trav: &Traversability, clearance: &[f32], ma
                 0.5 * prev[k][0] + 0.25 * (prev[k - 1][0] + prev[k + 1][0]),
                 0.5 * prev[k][1] + 0.25 * (prev[k - 1][1] + prev[k + 1][1]),
             ];
-            if trav.index(c[0], c[1]).is_some_and(|v| clearance[v] >= margin) {
+            if trav
+                .index(c[0], c[1])
+                .is_some_and(|v| clearance[v] >= margin)
+            {
                 pts[k] = c;
             }
         }

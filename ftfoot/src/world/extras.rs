@@ -21,7 +21,9 @@
 //! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
 
 use super::classes::{Class, ALL_CLASSES};
-use super::image_io::{create_dir, depth_to_u16, save_gray16_png, save_gray_png, save_rgb_png, write_bytes};
+use super::image_io::{
+    create_dir, depth_to_u16, save_gray16_png, save_gray_png, save_rgb_png, write_bytes,
+};
 use super::platform::PlatformKind;
 use super::render::FrameRender;
 use super::scene::World;
@@ -42,7 +44,11 @@ pub struct ExtrasWriter {
 
 impl ExtrasWriter {
     /// Create `<out>/world` and its sub-folders.
-    pub fn create(out: &Path, platforms: &[PlatformKind], write_depth: bool) -> Result<Self, WorldError> {
+    pub fn create(
+        out: &Path,
+        platforms: &[PlatformKind],
+        write_depth: bool,
+    ) -> Result<Self, WorldError> {
         let dir = out.join("world");
         for p in platforms {
             create_dir(&dir.join("traversability").join(p.name()))?;
@@ -67,13 +73,27 @@ impl ExtrasWriter {
     }
 
     /// Per-frame extras; `trav` holds one traversability image per platform, same order.
-    pub fn write_frame(&self, stem: &str, render: &FrameRender, trav: &[Vec<u8>]) -> Result<(), WorldError> {
+    pub fn write_frame(
+        &self,
+        stem: &str,
+        render: &FrameRender,
+        trav: &[Vec<u8>],
+    ) -> Result<(), WorldError> {
         let (w, h) = (render.width, render.height);
         for (p, img) in self.platforms.iter().zip(trav) {
-            let path = self.dir.join("traversability").join(p.name()).join(format!("{stem}.png"));
+            let path = self
+                .dir
+                .join("traversability")
+                .join(p.name())
+                .join(format!("{stem}.png"));
             save_gray_png(&path, img, w, h)?;
         }
-        save_gray_png(&self.dir.join("class").join(format!("{stem}.png")), &render.class, w, h)?;
+        save_gray_png(
+            &self.dir.join("class").join(format!("{stem}.png")),
+            &render.class,
+            w,
+            h,
+        )?;
         let normals: Vec<u8> = render
             .normal
             .iter()
@@ -85,16 +105,30 @@ impl ExtrasWriter {
                 }
             })
             .collect();
-        save_rgb_png(&self.dir.join("normal").join(format!("{stem}.png")), &normals, w, h)?;
+        save_rgb_png(
+            &self.dir.join("normal").join(format!("{stem}.png")),
+            &normals,
+            w,
+            h,
+        )?;
         if self.write_depth {
             let depth = depth_to_u16(&render.depth);
-            save_gray16_png(&self.dir.join("depth").join(format!("{stem}.png")), &depth, w, h)?;
+            save_gray16_png(
+                &self.dir.join("depth").join(format!("{stem}.png")),
+                &depth,
+                w,
+                h,
+            )?;
         }
         Ok(())
     }
 
     /// Top-down cost maps of every platform, the height map and their metadata.
-    pub fn write_costmaps(&self, world: &World, travs: &[Traversability]) -> Result<(), WorldError> {
+    pub fn write_costmaps(
+        &self,
+        world: &World,
+        travs: &[Traversability],
+    ) -> Result<(), WorldError> {
         let g = &world.ground;
         let (nx, ny) = (g.nx as u32, g.ny as u32);
         let mut files = Vec::new();
@@ -127,14 +161,22 @@ impl ExtrasWriter {
     }
 
     /// The driven path as CSV, one row per frame.
-    pub fn write_path(&self, world: &World, poses: &[Isometry3<f32>], path: &[[f32; 2]]) -> Result<(), WorldError> {
+    pub fn write_path(
+        &self,
+        world: &World,
+        poses: &[Isometry3<f32>],
+        path: &[[f32; 2]],
+    ) -> Result<(), WorldError> {
         let cell = world.ground.cell;
         let mut text = String::from("frame,x,y,z,yaw,col,row\n");
         for (k, (pose, p)) in poses.iter().zip(path).enumerate() {
             let t = pose.translation.vector;
             let yaw = pose.rotation.euler_angles().2;
             let (col, row) = ((p[0] / cell).round() as i64, (p[1] / cell).round() as i64);
-            text.push_str(&format!("{k},{:.4},{:.4},{:.4},{yaw:.5},{col},{row}\n", t.x, t.y, t.z));
+            text.push_str(&format!(
+                "{k},{:.4},{:.4},{:.4},{yaw:.5},{col},{row}\n",
+                t.x, t.y, t.z
+            ));
         }
         write_bytes(&self.dir.join("driven_path.csv"), text.as_bytes())
     }

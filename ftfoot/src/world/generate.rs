@@ -114,17 +114,30 @@ impl PreparedWorld {
     }
 
     /// Drive `frames` frames with `kind`.
-    pub fn drive(&self, kind: PlatformKind, rig: &Rig, frames: usize, seed: u64) -> Result<Drive, WorldError> {
+    pub fn drive(
+        &self,
+        kind: PlatformKind,
+        rig: &Rig,
+        frames: usize,
+        seed: u64,
+    ) -> Result<Drive, WorldError> {
         drive(&self.world, self.trav(kind), rig.lidar_height, frames, seed)
     }
 
     /// Render the camera and scan the LiDAR at frame `index` of `drive`.
-    pub fn sense(&self, cfg: &GenerateConfig, drive: &Drive, index: usize) -> (FrameRender, Vec<LidarPoint>) {
+    pub fn sense(
+        &self,
+        cfg: &GenerateConfig,
+        drive: &Drive,
+        index: usize,
+    ) -> (FrameRender, Vec<LidarPoint>) {
         let pose = drive.poses[index];
         let camera_pose = pose * cfg.rig.camera_in_lidar();
         let cond = Conditions::preset(cfg.lighting, cfg.fog);
         let render = render_frame(&self.world, &camera_pose, &cfg.rig.camera, &cond);
-        let cloud = cfg.lidar.scan(&self.world, &pose, hash2(cfg.seed, index as i64, 0x11DA));
+        let cloud = cfg
+            .lidar
+            .scan(&self.world, &pose, hash2(cfg.seed, index as i64, 0x11DA));
         (render, cloud)
     }
 }
@@ -152,11 +165,23 @@ fn validate(cfg: &GenerateConfig) -> Result<(), WorldError> {
         return bad("frames", format!("{} frames: need 1..=100000", cfg.frames));
     }
     let c = &cfg.rig.camera;
-    if c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192 || c.fx <= 0.0 || c.fy <= 0.0 {
-        return bad("camera", format!("{}x{} fx {} fy {}", c.width, c.height, c.fx, c.fy));
+    if c.width == 0
+        || c.height == 0
+        || c.width > 8192
+        || c.height > 8192
+        || c.fx <= 0.0
+        || c.fy <= 0.0
+    {
+        return bad(
+            "camera",
+            format!("{}x{} fx {} fy {}", c.width, c.height, c.fx, c.fy),
+        );
     }
     if cfg.lidar.beams == 0 || cfg.lidar.columns == 0 {
-        return bad("lidar", format!("{} beams x {} columns", cfg.lidar.beams, cfg.lidar.columns));
+        return bad(
+            "lidar",
+            format!("{} beams x {} columns", cfg.lidar.beams, cfg.lidar.columns),
+        );
     }
     if !(0.0..=1.0).contains(&cfg.fog) {
         return bad("fog", format!("{}: need 0..=1 per metre", cfg.fog));
@@ -188,11 +213,18 @@ pub fn generate(
         Layout::Orfd => Some(OrfdWriter::create(out, &cfg.split, &cfg.rig)?),
         Layout::Rellis => None,
     };
-    let driver = ALL_PLATFORMS.iter().position(|&p| p == cfg.platform).unwrap_or(0);
+    let driver = ALL_PLATFORMS
+        .iter()
+        .position(|&p| p == cfg.platform)
+        .unwrap_or(0);
     let done = AtomicUsize::new(0);
     (0..cfg.frames).into_par_iter().try_for_each(|index| {
         let (render, cloud) = prepared.sense(cfg, &drive, index);
-        let travs: Vec<Vec<u8>> = prepared.travs.iter().map(|t| render.traversability(t)).collect();
+        let travs: Vec<Vec<u8>> = prepared
+            .travs
+            .iter()
+            .map(|t| render.traversability(t))
+            .collect();
         let stem = match (&rellis, &orfd) {
             (Some(w), _) => {
                 w.write_frame(index, &render, &cloud)?;

@@ -58,7 +58,10 @@ fn window_reduce(
     out.par_chunks_mut(nx).enumerate().for_each(|(j, line)| {
         let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(ny));
         for (i, v) in line.iter_mut().enumerate() {
-            *v = (j0..j1).map(|jj| rows[jj * nx + i]).reduce(op).unwrap_or(0.0);
+            *v = (j0..j1)
+                .map(|jj| rows[jj * nx + i])
+                .reduce(op)
+                .unwrap_or(0.0);
         }
     });
     out

@@ -69,7 +69,7 @@ impl MaxMip {
 
 fn blocks_touching(vertex: usize, block: usize, count: usize) -> std::ops::Range<usize> {
     let hi = (vertex / block).min(count - 1);
-    let lo = if vertex % block == 0 && vertex > 0 {
+    let lo = if vertex.is_multiple_of(block) && vertex > 0 {
         vertex / block - 1
     } else {
         hi
@@ -99,7 +99,14 @@ pub fn intersect(
     let (mut t0, mut t1) = (t_min, t_max);
     clip_slab(origin.x, dir.x, 0.0, sx, &mut t0, &mut t1);
     clip_slab(origin.y, dir.y, 0.0, sy, &mut t0, &mut t1);
-    clip_slab(origin.z, dir.z, mip.lowest - 1.0, mip.highest, &mut t0, &mut t1);
+    clip_slab(
+        origin.z,
+        dir.z,
+        mip.lowest - 1.0,
+        mip.highest,
+        &mut t0,
+        &mut t1,
+    );
     if t0 >= t1 {
         return None;
     }
@@ -227,7 +234,10 @@ fn cell_hit(
     let c2 = -d * du * dv;
     let len = tb - ta;
     if c0 <= 0.0 {
-        return Some(FieldHit { t: ta, cell: (i, j) });
+        return Some(FieldHit {
+            t: ta,
+            cell: (i, j),
+        });
     }
     let s = smallest_root(c0, c1, c2, len)?;
     Some(FieldHit {

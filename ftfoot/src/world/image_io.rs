@@ -36,7 +36,13 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), WorldError> {
         })
 }
 
-fn png(path: &Path, data: &[u8], w: u32, h: u32, colour: ExtendedColorType) -> Result<(), WorldError> {
+fn png(
+    path: &Path,
+    data: &[u8],
+    w: u32,
+    h: u32,
+    colour: ExtendedColorType,
+) -> Result<(), WorldError> {
     let f = open(path)?;
     // Fast compression: generation speed matters more than a few percent of disk.
     PngEncoder::new_with_quality(f, CompressionType::Fast, FilterType::Sub)

@@ -66,13 +66,17 @@ impl LidarConfig {
             0.5
         };
         let el = (self.fov_up_deg + (self.fov_down_deg - self.fov_up_deg) * frac).to_radians();
-        let az = std::f32::consts::PI
-            - std::f32::consts::TAU * column as f32 / self.columns as f32;
+        let az = std::f32::consts::PI - std::f32::consts::TAU * column as f32 / self.columns as f32;
         Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
     }
 
     /// One revolution from `lidar_pose` (LiDAR frame to world). `frame_seed` fixes the noise.
-    pub fn scan(&self, world: &World, lidar_pose: &Isometry3<f32>, frame_seed: u64) -> Vec<LidarPoint> {
+    pub fn scan(
+        &self,
+        world: &World,
+        lidar_pose: &Isometry3<f32>,
+        frame_seed: u64,
+    ) -> Vec<LidarPoint> {
         let beams = self.beams as usize;
         let origin = lidar_pose.translation.vector;
         let mut points = vec![[0.0f32; 4]; beams * self.columns as usize];
@@ -88,7 +92,9 @@ impl LidarConfig {
                         let noisy = range + self.range_noise * gaussian(key);
                         let p = d_local * noisy;
                         let refl = class.appearance().reflectivity;
-                        let intensity = INTENSITY_SCALE * refl * (0.3 + 0.7 * cos_inc)
+                        let intensity = INTENSITY_SCALE
+                            * refl
+                            * (0.3 + 0.7 * cos_inc)
                             * (1.0 - 0.5 * (range / self.max_range));
                         *out = [p.x, p.y, p.z, intensity];
                     }

@@ -29,14 +29,14 @@ pub mod terrain;
 pub mod traversability;
 pub mod trees;
 
-pub use classes::{Class, ALL_CLASSES};
-pub use heightfield::HeightField;
-pub use platform::{Platform, PlatformKind, ALL_PLATFORMS};
 pub use camera::{CameraConfig, Rig};
+pub use classes::{Class, ALL_CLASSES};
 pub use conditions::{Conditions, Lighting};
 pub use drive::{drive, Drive};
 pub use generate::{generate, GenerateConfig, GenerateSummary, Layout, PreparedWorld};
+pub use heightfield::HeightField;
 pub use lidar::{LidarConfig, LidarPoint};
+pub use platform::{Platform, PlatformKind, ALL_PLATFORMS};
 pub use render::{render_frame, FrameRender};
 pub use scene::{Layer, SceneHit, World, WorldConfig};
 pub use traversability::Traversability;

@@ -93,19 +93,53 @@ impl OrfdWriter {
         let ts = Self::stamp(index);
         let (w, h) = (render.width, render.height);
         let d = &self.split_dir;
-        save_rgb_png(&d.join("image_data").join(format!("{ts}.png")), &render.rgb, w, h)?;
+        save_rgb_png(
+            &d.join("image_data").join(format!("{ts}.png")),
+            &render.rgb,
+            w,
+            h,
+        )?;
         let sparse = self.sparse_depth(render, cloud);
-        save_gray16_png(&d.join("sparse_depth").join(format!("{ts}.png")), &sparse, w, h)?;
+        save_gray16_png(
+            &d.join("sparse_depth").join(format!("{ts}.png")),
+            &sparse,
+            w,
+            h,
+        )?;
         let dense = depth_to_u16(&render.depth);
-        save_gray16_png(&d.join("dense_depth").join(format!("{ts}.png")), &dense, w, h)?;
-        save_gray_png(&d.join("gt_image").join(format!("{ts}_fillcolor.png")), gt, w, h)?;
-        write_bytes(&d.join("calib").join(format!("{ts}.txt")), self.calib.as_bytes())?;
+        save_gray16_png(
+            &d.join("dense_depth").join(format!("{ts}.png")),
+            &dense,
+            w,
+            h,
+        )?;
+        save_gray_png(
+            &d.join("gt_image").join(format!("{ts}_fillcolor.png")),
+            gt,
+            w,
+            h,
+        )?;
+        write_bytes(
+            &d.join("calib").join(format!("{ts}.txt")),
+            self.calib.as_bytes(),
+        )?;
         let returns = cloud
             .iter()
             .enumerate()
             .filter(|(_, p)| p[..3] != [0.0; 3])
-            .flat_map(|(k, p)| [p[1], p[0], p[2], p[3] / 0.0115 * 255.0, (k % beams as usize) as f32]);
-        write_bytes(&d.join("lidar_data").join(format!("{ts}.bin")), &f32_bytes(returns))
+            .flat_map(|(k, p)| {
+                [
+                    p[1],
+                    p[0],
+                    p[2],
+                    p[3] / 0.0115 * 255.0,
+                    (k % beams as usize) as f32,
+                ]
+            });
+        write_bytes(
+            &d.join("lidar_data").join(format!("{ts}.bin")),
+            &f32_bytes(returns),
+        )
     }
 
     /// LiDAR points projected into the image, nearest point per pixel, metres x 256.
@@ -121,7 +155,13 @@ impl OrfdWriter {
         }
         depth
             .iter()
-            .map(|&z| if z.is_finite() { (z * 256.0).round().min(65535.0) as u16 } else { 0 })
+            .map(|&z| {
+                if z.is_finite() {
+                    (z * 256.0).round().min(65535.0) as u16
+                } else {
+                    0
+                }
+            })
             .collect()
     }
 
@@ -143,7 +183,10 @@ impl OrfdWriter {
             }
         }
         for (key, text) in files {
-            write_bytes(&self.pose_dir.join(format!("pose_{key}.csv")), text.as_bytes())?;
+            write_bytes(
+                &self.pose_dir.join(format!("pose_{key}.csv")),
+                text.as_bytes(),
+            )?;
         }
         Ok(())
     }

@@ -38,12 +38,18 @@ struct Grid {
 
 impl Grid {
     fn pos(&self, k: usize) -> (f32, f32) {
-        ((k % self.nx) as f32 * self.cell, (k / self.nx) as f32 * self.cell)
+        (
+            (k % self.nx) as f32 * self.cell,
+            (k / self.nx) as f32 * self.cell,
+        )
     }
     /// Vertex indices within `radius` metres of (x, y), with their distance.
     fn disc(&self, x: f32, y: f32, radius: f32, mut f: impl FnMut(usize, f32)) {
         let r = (radius / self.cell).ceil() as i64;
-        let (ci, cj) = ((x / self.cell).round() as i64, (y / self.cell).round() as i64);
+        let (ci, cj) = (
+            (x / self.cell).round() as i64,
+            (y / self.cell).round() as i64,
+        );
         for j in (cj - r).max(0)..=(cj + r).min(self.ny as i64 - 1) {
             for i in (ci - r).max(0)..=(ci + r).min(self.nx as i64 - 1) {
                 let (dx, dy) = (i as f32 * self.cell - x, j as f32 * self.cell - y);
@@ -166,7 +172,10 @@ impl Cover {
 /// Winding dirt trails as a soft mask (1 on the trail, 0 off it).
 fn trail_mask(grid: &Grid, rng: &mut ChaCha8Rng) -> Vec<f32> {
     let mut mask = vec![0.0f32; grid.nx * grid.ny];
-    let (sx, sy) = ((grid.nx - 1) as f32 * grid.cell, (grid.ny - 1) as f32 * grid.cell);
+    let (sx, sy) = (
+        (grid.nx - 1) as f32 * grid.cell,
+        (grid.ny - 1) as f32 * grid.cell,
+    );
     let trails = 3 + (sx * sy / 20000.0) as usize;
     for _ in 0..trails {
         // Start somewhere inside and wander with a slowly varying heading.
@@ -242,13 +251,7 @@ fn scatter_rocks_and_bushes(
 }
 
 /// Trees, clustered in forest patches, scattered sparsely elsewhere.
-fn scatter_trees(
-    seed: u64,
-    grid: &Grid,
-    trail: &[f32],
-    layout: &mut Layout,
-    rng: &mut ChaCha8Rng,
-) {
+fn scatter_trees(seed: u64, grid: &Grid, trail: &[f32], layout: &mut Layout, rng: &mut ChaCha8Rng) {
     let forest = Noise2::new(seed, FOREST);
     let area = (grid.nx as f32 * grid.cell) * (grid.ny as f32 * grid.cell);
     for n in 0..(area * 0.03) as usize {

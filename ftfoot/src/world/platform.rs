@@ -16,8 +16,11 @@ pub enum PlatformKind {
 }
 
 /// Every preset, in a fixed order (used for per-platform outputs).
-pub const ALL_PLATFORMS: [PlatformKind; 3] =
-    [PlatformKind::Warthog, PlatformKind::Atv, PlatformKind::Small];
+pub const ALL_PLATFORMS: [PlatformKind; 3] = [
+    PlatformKind::Warthog,
+    PlatformKind::Atv,
+    PlatformKind::Small,
+];
 
 impl PlatformKind {
     /// Lower-case name as used on the command line and in file names.

@@ -38,7 +38,10 @@ impl RellisWriter {
             &seq_dir.join("camera_info.txt"),
             format!("{:.6} {:.6} {:.6} {:.6}\n", c.fx, c.fy, c.cx, c.cy).as_bytes(),
         )?;
-        write_bytes(&seq_dir.join("transforms.yaml"), transforms_yaml(rig).as_bytes())?;
+        write_bytes(
+            &seq_dir.join("transforms.yaml"),
+            transforms_yaml(rig).as_bytes(),
+        )?;
         let identity = "1 0 0 0 0 1 0 0 0 0 1 0";
         let calib: String = ["P0", "P1", "P2", "P3", "Tr"]
             .iter()

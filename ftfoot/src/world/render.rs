@@ -115,7 +115,9 @@ pub fn render_frame(
 /// Filmic tone curve then sRGB gamma, with a little dither against banding.
 fn encode_srgb(linear: f32, dither: f32) -> u8 {
     let mapped = 1.0 - (-1.4 * linear.max(0.0)).exp();
-    (255.0 * mapped.powf(1.0 / 2.2) + 1.5 * dither).round().clamp(0.0, 255.0) as u8
+    (255.0 * mapped.powf(1.0 / 2.2) + 1.5 * dither)
+        .round()
+        .clamp(0.0, 255.0) as u8
 }
 
 struct Shader<'a> {
@@ -203,7 +205,11 @@ impl<'a> Shader<'a> {
         let lit = n.dot(&self.sun);
         if cond.sun_intensity > 0.0 && lit > 0.0 {
             let start = hit.point + n * 0.05;
-            let shadow = self.world.forest.intersect(start, self.sun, 0.0, 40.0).is_some();
+            let shadow = self
+                .world
+                .forest
+                .intersect(start, self.sun, 0.0, 40.0)
+                .is_some();
             if !shadow {
                 for (k, l) in light.iter_mut().enumerate() {
                     *l += cond.sun_intensity * cond.sun_colour[k] * lit;

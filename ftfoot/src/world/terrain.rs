@@ -15,7 +15,11 @@ const ROUGHNESS: u64 = 5;
 pub fn terrain_height(seed: u64, x: f32, y: f32) -> f32 {
     let hills = Noise2::new(seed, HILLS).fbm(x, y, 90.0, 5, 0.45);
     // Low-frequency mask: some regions nearly flat, others hilly and steep.
-    let steep = smoothstep(-0.35, 0.55, Noise2::new(seed, STEEPNESS).fbm(x, y, 160.0, 2, 0.5));
+    let steep = smoothstep(
+        -0.35,
+        0.55,
+        Noise2::new(seed, STEEPNESS).fbm(x, y, 160.0, 2, 0.5),
+    );
     let amplitude = 1.0 + 7.0 * steep;
     let ridges = Noise2::new(seed, RIDGES).ridged(x, y, 55.0, 3);
     // Gullies: channels where a noise field crosses zero, 1.8 m deep with steep walls.
@@ -28,15 +32,12 @@ pub fn terrain_height(seed: u64, x: f32, y: f32) -> f32 {
 /// Terrain heights at every vertex of an `nx` × `ny` grid of spacing `cell`.
 pub fn terrain_grid(seed: u64, nx: usize, ny: usize, cell: f32) -> Vec<f32> {
     let mut heights = vec![0.0f32; nx * ny];
-    heights
-        .par_chunks_mut(nx)
-        .enumerate()
-        .for_each(|(j, row)| {
-            let y = j as f32 * cell;
-            for (i, h) in row.iter_mut().enumerate() {
-                *h = terrain_height(seed, i as f32 * cell, y);
-            }
-        });
+    heights.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+        let y = j as f32 * cell;
+        for (i, h) in row.iter_mut().enumerate() {
+            *h = terrain_height(seed, i as f32 * cell, y);
+        }
+    });
     heights
 }
 
@@ -60,7 +61,15 @@ mod tests {
             }
         }
         let total = ((n - 1) * (n - 1)) as f32;
-        assert!(flat as f32 / total > 0.15, "flat fraction {}", flat as f32 / total);
-        assert!(steep as f32 / total > 0.01, "steep fraction {}", steep as f32 / total);
+        assert!(
+            flat as f32 / total > 0.15,
+            "flat fraction {}",
+            flat as f32 / total
+        );
+        assert!(
+            steep as f32 / total > 0.01,
+            "steep fraction {}",
+            steep as f32 / total
+        );
     }
 }

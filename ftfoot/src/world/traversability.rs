@@ -75,7 +75,8 @@ impl Traversability {
                     let k = j * nx + i;
                     slope[i] = grad.atan().to_degrees();
                     // Height change a plane of this slope explains across each window.
-                    let planar_wheel = broad_grad * 2.0 * w as f32 * cell * std::f32::consts::SQRT_2;
+                    let planar_wheel =
+                        broad_grad * 2.0 * w as f32 * cell * std::f32::consts::SQRT_2;
                     let planar_body = grad * r as f32 * cell * std::f32::consts::SQRT_2;
                     let step = (hi_wheel[k] - lo_wheel[k] - planar_wheel).max(0.0);
                     let relief = (hi_body[k] - mean[k] - planar_body).max(0.0);
@@ -196,7 +197,13 @@ mod tests {
         // A 0.15 m kerb at x = 10: too high for the small UGV only.
         let world = world_of(
             |x, _| if x > 10.0 { 0.15 } else { 0.0 },
-            |_, y| if y > 15.0 { Class::Rubble } else { Class::Grass },
+            |_, y| {
+                if y > 15.0 {
+                    Class::Rubble
+                } else {
+                    Class::Grass
+                }
+            },
         );
         let small = Traversability::compute(&world, &PlatformKind::Small.platform());
         let atv = Traversability::compute(&world, &PlatformKind::Atv.platform());
@@ -206,6 +213,10 @@ mod tests {
         assert!(atv.passable_at(5.0, 17.0) && !warthog.passable_at(5.0, 17.0));
         let clearance = small.clearance();
         let k = small.index(5.0, 5.0).unwrap();
-        assert!((clearance[k] - 4.9).abs() < 0.3, "clearance {}", clearance[k]);
+        assert!(
+            (clearance[k] - 4.9).abs() < 0.3,
+            "clearance {}",
+            clearance[k]
+        );
     }
 }
