@@ -1,1 +1,3 @@
-pub use autograd; pub use ftfoot; pub use layers;
+pub use autograd;
+pub use ftfoot;
+pub use layers;

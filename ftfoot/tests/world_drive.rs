@@ -4,7 +4,10 @@
 
 use ftfoot::world::classes::{Class, ALL_CLASSES};
 use ftfoot::world::drive::route_margin;
-use ftfoot::world::{PlatformKind, PreparedWorld, Rig, WorldConfig, ALL_PLATFORMS};
+use ftfoot::world::{
+    render_frame, CameraConfig, Conditions, Lighting, PlatformKind, PreparedWorld, Rig,
+    WorldConfig, ALL_PLATFORMS,
+};
 use nalgebra::Point3;
 use std::sync::OnceLock;
 
@@ -128,6 +131,52 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
             kind.name(),
             100.0 * frac
         );
+        // The same discs projected into the camera (no occlusion test, like the reference)
+        // land on pixels the platform's traversability image marks as traversable.
+        let cam = CameraConfig::orfd_like(320, 180);
+        let small_rig = Rig {
+            camera: cam.clone(),
+            ..rig.clone()
+        };
+        let (mut seen, mut on_ground) = (0usize, 0usize);
+        for i in (0..450).step_by(90) {
+            let cam_pose = drive.poses[i] * small_rig.camera_in_lidar();
+            let cond = Conditions::preset(Lighting::Day, 0.0);
+            let render = render_frame(&p.world, &cam_pose, &cam, &cond);
+            let image = render.traversability(trav);
+            for j in i..i + 150 {
+                for r in 0..=10 {
+                    for a in (0..360).step_by(30) {
+                        let (ang, rad) = ((a as f32).to_radians(), 0.025 * r as f32);
+                        let local = Point3::new(1.0 + rad * ang.cos(), rad * ang.sin(), -1.0);
+                        let c = cam_pose.inverse() * (drive.poses[j] * local);
+                        if let Some((u, v, _)) = cam.project(&c) {
+                            seen += 1;
+                            on_ground += (image[(v * cam.width + u) as usize] == 255) as usize;
+                        }
+                    }
+                }
+            }
+        }
+        let frac = on_ground as f32 / seen.max(1) as f32;
+        assert!(
+            seen > 1000,
+            "{}: only {seen} footprint pixels in view",
+            kind.name()
+        );
+        assert!(
+            frac >= 0.95,
+            "{}: only {:.1}% of footprint pixels traversable",
+            kind.name(),
+            100.0 * frac
+        );
+        eprintln!(
+            "{}: footprints {:.1}% on passable cells, {:.1}% of {seen} pixels",
+            kind.name(),
+            100.0 * good as f32 / total as f32,
+            100.0 * frac
+        );
+
         // One metre below the LiDAR is the ground (within the terrain's local relief).
         let ground_gap: f32 = drive
             .poses
