@@ -237,29 +237,35 @@ impl<'a> Planner<'a> {
             let p = self.position(n);
             ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt()
         };
-        let mut g = std::collections::HashMap::new();
-        let mut parent = std::collections::HashMap::new();
+        // Dense arrays: the lattice has ~1M nodes, cheaper than hashing every visit.
+        let mut g = vec![f32::INFINITY; self.nx * self.ny];
+        let mut parent = vec![u32::MAX; self.nx * self.ny];
         let mut open = BinaryHeap::new();
-        g.insert(from, 0.0f32);
+        g[from] = 0.0;
         open.push(Open(h(from), from));
-        while let Some(Open(_, n)) = open.pop() {
+        while let Some(Open(f, n)) = open.pop() {
             if n == to {
                 let mut path = vec![n];
-                while let Some(&p) = parent.get(path.last().unwrap_or(&n)) {
-                    path.push(p);
+                let mut at = n;
+                while parent[at] != u32::MAX {
+                    at = parent[at] as usize;
+                    path.push(at);
                 }
                 path.reverse();
                 return Some(path);
             }
-            let gn = g[&n];
+            let gn = g[n];
+            if f > gn + h(n) + 1e-3 {
+                continue; // a stale queue entry
+            }
             for (m, len) in self.neighbours(n) {
                 if !self.free[m] {
                     continue;
                 }
                 let cost = gn + len * step * 0.5 * (self.unit_cost(n) + self.unit_cost(m));
-                if g.get(&m).is_none_or(|&old| cost < old) {
-                    g.insert(m, cost);
-                    parent.insert(m, n);
+                if cost < g[m] {
+                    g[m] = cost;
+                    parent[m] = n as u32;
                     open.push(Open(cost + h(m), m));
                 }
             }
