@@ -49,7 +49,7 @@ impl CameraConfig {
             cy: 0.5 * height as f32,
             mount_height: 0.85,
             mount_forward: 0.10,
-            pitch_deg: 8.0,
+            pitch_deg: 6.0,
         }
     }
 

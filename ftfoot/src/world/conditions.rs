@@ -64,7 +64,7 @@ impl Conditions {
             Lighting::Day => Conditions {
                 sun_azimuth_deg: 135.0,
                 sun_elevation_deg: 50.0,
-                sun_intensity: 2.6,
+                sun_intensity: 2.0,
                 sun_colour: [1.0, 0.96, 0.88],
                 sky_zenith: [0.25, 0.42, 0.85],
                 sky_horizon: [0.70, 0.78, 0.90],
