@@ -187,7 +187,11 @@ impl<T: Float> Tape<T> {
 
     /// As `backward`, and also keeps the gradient of each recorded intermediate in `retain`
     /// (PyTorch's `retain_grad`), found afterwards with `Gradients::get`.
-    pub fn backward_retaining(&self, root: &Tensor<T>, retain: &[&Tensor<T>]) -> Result<Gradients<T>> {
+    pub fn backward_retaining(
+        &self,
+        root: &Tensor<T>,
+        retain: &[&Tensor<T>],
+    ) -> Result<Gradients<T>> {
         let node = root.node.as_ref().ok_or_else(|| Error::Backward {
             message: "the tensor is not recorded on a tape (no input requires a gradient)".into(),
         })?;

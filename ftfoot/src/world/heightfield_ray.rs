@@ -69,7 +69,7 @@ impl MaxMip {
 
 fn blocks_touching(vertex: usize, block: usize, count: usize) -> std::ops::Range<usize> {
     let hi = (vertex / block).min(count - 1);
-    let lo = if vertex % block == 0 && vertex > 0 {
+    let lo = if vertex.is_multiple_of(block) && vertex > 0 {
         vertex / block - 1
     } else {
         hi
