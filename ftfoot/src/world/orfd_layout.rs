@@ -209,3 +209,44 @@ pub fn calib_text(rig: &Rig) -> String {
         join(&mut [0.0, 0.0, 0.0].into_iter()),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Vector3, Vector4};
+
+    fn numbers(line: &str) -> Vec<f64> {
+        line.split_whitespace()
+            .skip(1)
+            .map(|t| t.parse().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn calib_chain_projects_orfd_frame_points_like_the_rig() {
+        let rig = Rig::default();
+        let text = calib_text(&rig);
+        assert!(!text.ends_with('\n'));
+        let lines: Vec<&str> = text.lines().collect();
+        let k = Matrix3::from_row_slice(&numbers(lines[0]));
+        let rt = Matrix4::from_row_slice(&numbers(lines[1]));
+        let r = Matrix3::from_row_slice(&numbers(lines[2]));
+        let t = Vector3::from_row_slice(&numbers(lines[3]));
+        let mut lidar = Matrix4::identity();
+        lidar.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        lidar.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
+        // A point 8 m ahead and 1 m to the left, in ORFD coordinates (x left, y forward, z up).
+        let x = Vector4::new(1.0, 8.0, -0.5, 1.0);
+        let cam = rt * lidar * x;
+        let uvw = k * cam.xyz();
+        let (u, v) = (uvw.x / uvw.z, uvw.y / uvw.z);
+        let p = rig.lidar_to_camera() * Point3::new(8.0f32, 1.0, -0.5);
+        let c = &rig.camera;
+        let (eu, ev) = (c.fx * p.x / p.z + c.cx, c.fy * p.y / p.z + c.cy);
+        assert!((u - eu as f64).abs() < 1e-3 && (v - ev as f64).abs() < 1e-3);
+        assert!(
+            u < c.cx as f64,
+            "a point on the left lands left of the centre"
+        );
+    }
+}

@@ -102,3 +102,37 @@ pub fn transforms_yaml(rig: &Rig) -> String {
         q.w, q.i, q.j, q.k, t.x, t.y, t.z
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
+
+    #[test]
+    fn inverting_the_written_transform_gives_lidar_to_camera() {
+        let rig = Rig::default();
+        let text = transforms_yaml(&rig);
+        let value = |key: &str, after: &str| -> f32 {
+            let tail = &text[text.find(after).unwrap()..];
+            let line = tail
+                .lines()
+                .find(|l| l.trim_start().starts_with(key))
+                .unwrap();
+            line.split(':').nth(1).unwrap().trim().parse().unwrap()
+        };
+        let q = Quaternion::new(
+            value("w:", "q:"),
+            value("x:", "q:"),
+            value("y:", "q:"),
+            value("z:", "q:"),
+        );
+        let t = Translation3::new(value("x:", "t:"), value("y:", "t:"), value("z:", "t:"));
+        // What a loader does: [R(q) | t] is the camera pose in the LiDAR frame; invert it.
+        let lidar_to_cam = Isometry3::from_parts(t, UnitQuaternion::from_quaternion(q)).inverse();
+        let p = Point3::new(6.0, -1.5, -0.8);
+        let expect = rig.lidar_to_camera() * p;
+        assert!((lidar_to_cam * p - expect).norm() < 1e-5);
+        // Ahead of the vehicle is in front of the camera.
+        assert!(expect.z > 5.0);
+    }
+}
