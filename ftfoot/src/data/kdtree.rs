@@ -1,10 +1,9 @@
 //! A static 3-d k-d tree for the k-nearest-neighbour queries of normal estimation
 //! (Open3D's hybrid search: at most `k` neighbours within `radius`, the query point included).
+//! Points are stored in tree order so that every leaf is one contiguous slice, and the search
+//! prunes with the full distance to a node's cell, not only to its splitting plane.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
-const LEAF_SIZE: usize = 12;
+const LEAF_SIZE: usize = 16;
 
 enum Node {
     Leaf {
@@ -21,31 +20,43 @@ enum Node {
 
 /// A k-d tree over a fixed set of 3-d points.
 pub struct KdTree {
-    points: Vec<[f64; 3]>,
+    /// The points in tree order.
+    sorted: Vec<[f64; 3]>,
+    /// Original index of each point in tree order.
     order: Vec<usize>,
+    /// The points in their original order.
+    points: Vec<[f64; 3]>,
     nodes: Vec<Node>,
 }
 
-/// A heap entry ordered by squared distance (largest on top).
-#[derive(PartialEq)]
-struct Candidate {
-    dist2: f64,
-    index: usize,
+/// The state of one query: the best candidates so far as (squared distance, tree position),
+/// kept sorted (k is small, so an insertion shift beats a heap).
+struct Query {
+    q: [f64; 3],
+    k: usize,
+    radius2: f64,
+    best: Vec<(f64, usize)>,
 }
 
-impl Eq for Candidate {}
-
-impl PartialOrd for Candidate {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+impl Query {
+    /// The squared distance beyond which nothing can enter the result any more.
+    fn bound(&self) -> f64 {
+        if self.best.len() < self.k {
+            self.radius2
+        } else {
+            self.best.last().map_or(self.radius2, |b| b.0)
+        }
     }
-}
 
-impl Ord for Candidate {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.dist2
-            .total_cmp(&other.dist2)
-            .then(self.index.cmp(&other.index))
+    fn offer(&mut self, dist2: f64, position: usize) {
+        if dist2 > self.bound() || (self.best.len() == self.k && dist2 == self.bound()) {
+            return;
+        }
+        if self.best.len() == self.k {
+            self.best.pop();
+        }
+        let at = self.best.partition_point(|b| b.0 <= dist2);
+        self.best.insert(at, (dist2, position));
     }
 }
 
@@ -53,6 +64,7 @@ impl KdTree {
     /// Builds the tree by median splits along the axis of largest extent.
     pub fn build(points: Vec<[f64; 3]>) -> Self {
         let mut tree = KdTree {
+            sorted: Vec::new(),
             order: (0..points.len()).collect(),
             points,
             nodes: Vec::new(),
@@ -60,6 +72,7 @@ impl KdTree {
         if !tree.points.is_empty() {
             tree.build_node(0, tree.points.len());
         }
+        tree.sorted = tree.order.iter().map(|&i| tree.points[i]).collect();
         tree
     }
 
@@ -71,8 +84,14 @@ impl KdTree {
         self.points.is_empty()
     }
 
+    /// A point by its original index.
     pub fn point(&self, index: usize) -> [f64; 3] {
         self.points[index]
+    }
+
+    /// Original indices in tree order: queries made in this order touch memory in sequence.
+    pub fn tree_order(&self) -> &[usize] {
+        &self.order
     }
 
     fn build_node(&mut self, start: usize, end: usize) -> usize {
@@ -115,40 +134,35 @@ impl KdTree {
             .unwrap_or(0)
     }
 
-    /// Indices of the at most `k` nearest points within `radius` of `query`, nearest first.
+    /// Original indices of the at most `k` nearest points within `radius` of `query`,
+    /// nearest first.
     pub fn nearest(&self, query: [f64; 3], k: usize, radius: f64) -> Vec<usize> {
-        let mut heap = BinaryHeap::with_capacity(k + 1);
+        let mut state = Query {
+            q: query,
+            k,
+            radius2: radius * radius,
+            best: Vec::with_capacity(k + 1),
+        };
         if k > 0 && !self.nodes.is_empty() {
-            self.search(0, query, k, radius * radius, &mut heap);
+            self.search(0, &mut state, &mut [0.0; 3], 0.0);
         }
-        let mut found = heap.into_sorted_vec();
-        found.truncate(k);
-        found.into_iter().map(|c| c.index).collect()
+        state
+            .best
+            .into_iter()
+            .map(|(_, position)| self.order[position])
+            .collect()
     }
 
-    fn search(
-        &self,
-        node: usize,
-        q: [f64; 3],
-        k: usize,
-        radius2: f64,
-        heap: &mut BinaryHeap<Candidate>,
-    ) {
+    /// `offset[a]` is the query's distance to the node's cell along axis a (0 inside), and
+    /// `cell_dist2` their squared sum: a lower bound on the distance to any point below.
+    fn search(&self, node: usize, query: &mut Query, offset: &mut [f64; 3], cell_dist2: f64) {
         match self.nodes[node] {
             Node::Leaf { start, end } => {
-                for &index in &self.order[start..end] {
-                    let p = self.points[index];
+                let q = query.q;
+                for (position, p) in self.sorted[start..end].iter().enumerate() {
                     let dist2 =
                         (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                    if dist2 > radius2 {
-                        continue;
-                    }
-                    if heap.len() < k {
-                        heap.push(Candidate { dist2, index });
-                    } else if heap.peek().is_some_and(|top| dist2 < top.dist2) {
-                        heap.pop();
-                        heap.push(Candidate { dist2, index });
-                    }
+                    query.offer(dist2, start + position);
                 }
             }
             Node::Split {
@@ -157,20 +171,19 @@ impl KdTree {
                 left,
                 right,
             } => {
-                let delta = q[axis] - value;
+                let delta = query.q[axis] - value;
                 let (near, far) = if delta < 0.0 {
                     (left, right)
                 } else {
                     (right, left)
                 };
-                self.search(near, q, k, radius2, heap);
-                let bound = if heap.len() < k {
-                    radius2
-                } else {
-                    heap.peek().map_or(radius2, |top| top.dist2)
-                };
-                if delta * delta <= bound {
-                    self.search(far, q, k, radius2, heap);
+                self.search(near, query, offset, cell_dist2);
+                let old = offset[axis];
+                let far_dist2 = cell_dist2 - old * old + delta * delta;
+                if far_dist2 <= query.bound() {
+                    offset[axis] = delta;
+                    self.search(far, query, offset, far_dist2);
+                    offset[axis] = old;
                 }
             }
         }

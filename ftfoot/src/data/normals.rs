@@ -119,30 +119,46 @@ pub fn estimate_normals(
         })
         .collect();
     let tree = KdTree::build(coords);
-    (0..pixels.len())
-        .into_par_iter()
+    // Queries in tree order (neighbouring queries share memory), results put back in input
+    // order: the splat paints later points over earlier ones, as the reference does.
+    let in_tree_order: Vec<(usize, Option<NormalPoint>)> = tree
+        .tree_order()
+        .par_iter()
         .with_min_len(256)
-        .filter_map(|i| {
-            let q = tree.point(i);
-            let neighbours = tree.nearest(q, cfg.max_neighbours, cfg.radius);
-            if neighbours.len() < 3 {
-                return None;
-            }
-            let mut n = plane_normal(neighbours.iter().map(|&j| tree.point(j)))?;
-            let toward_camera = match cfg.space {
-                NormalSpace::Mixed { .. } => n[2] < 0.0,
-                NormalSpace::Metric => n.dot(&Vector3::from(q)) <= 0.0,
-            };
-            if !toward_camera {
-                n = -n;
-            }
-            Some(NormalPoint {
-                row: pixels[i].row.max(0.0) as u32,
-                col: pixels[i].col.max(0.0) as u32,
-                normal: [n[0] as f32, n[1] as f32, n[2] as f32],
-            })
-        })
-        .collect()
+        .map(|&i| (i, normal_at(&tree, i, &pixels[i], cfg)))
+        .collect();
+    let mut by_input = vec![None; pixels.len()];
+    for (i, normal) in in_tree_order {
+        by_input[i] = normal;
+    }
+    by_input.into_iter().flatten().collect()
+}
+
+/// The oriented normal of point `i`, `None` with fewer than 3 neighbours.
+fn normal_at(
+    tree: &KdTree,
+    i: usize,
+    pixel: &PixelDepth,
+    cfg: &NormalConfig,
+) -> Option<NormalPoint> {
+    let q = tree.point(i);
+    let neighbours = tree.nearest(q, cfg.max_neighbours, cfg.radius);
+    if neighbours.len() < 3 {
+        return None;
+    }
+    let mut n = plane_normal(neighbours.iter().map(|&j| tree.point(j)))?;
+    let toward_camera = match cfg.space {
+        NormalSpace::Mixed { .. } => n[2] < 0.0,
+        NormalSpace::Metric => n.dot(&Vector3::from(q)) <= 0.0,
+    };
+    if !toward_camera {
+        n = -n;
+    }
+    Some(NormalPoint {
+        row: pixel.row.max(0.0) as u32,
+        col: pixel.col.max(0.0) as u32,
+        normal: [n[0] as f32, n[1] as f32, n[2] as f32],
+    })
 }
 
 /// The unit eigenvector of the smallest eigenvalue of the neighbours' covariance.
