@@ -50,6 +50,10 @@ fn rellis_projection_agrees_with_the_label_image() {
         131_072
     );
     let (landed, agreement) = label_agreement(&rellis("transforms.yaml"));
+    eprintln!(
+        "{landed} labelled points in the image, {:.1}% agree",
+        100.0 * agreement
+    );
     assert!(landed > 5000, "only {landed} labelled points in the image");
     assert!(agreement >= 0.75, "label agreement {agreement:.3}");
 }
