@@ -64,8 +64,8 @@ fn rellis_wrong_convention_is_detected() {
     // check, proving the test can tell conventions apart.
     let dir = TempDir::new("rellis-conv");
     let text = std::fs::read_to_string(rellis("transforms.yaml")).unwrap();
-    // Conjugating q (negating x, y, z) and negating t is not the inverse: it inverts the
-    // rotation only, which the label test detects.
+    // Conjugating q (negating x, y, z) inverts the rotation only: the same error as
+    // forgetting the inverse, up to the 0.2 m translation.
     let flipped = text
         .replace("x: 0.51206185", "x: -0.51206185")
         .replace("y: 0.49024953", "y: -0.49024953")
@@ -73,6 +73,7 @@ fn rellis_wrong_convention_is_detected() {
     let path = dir.path().join("transforms.yaml");
     std::fs::write(&path, flipped).unwrap();
     let (_, agreement) = label_agreement(&path);
+    eprintln!("wrong rotation: {:.1}% agree", 100.0 * agreement);
     assert!(
         agreement < 0.3,
         "a wrong rotation still agrees {agreement:.3}"
