@@ -36,6 +36,7 @@ pub mod normals;
 pub mod orfd;
 pub mod poses;
 pub mod rellis;
+mod rellis_files;
 pub mod report;
 pub mod resize;
 pub mod sample;

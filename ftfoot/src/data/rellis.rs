@@ -19,7 +19,9 @@ use super::lidar::read_scan;
 use super::loader::FrameSource;
 use super::normal_file::{read_normals_npy, write_normals_npy};
 use super::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
-use super::poses::read_kitti_poses;
+use super::rellis_files::{
+    file_name, first_existing, list_dir, list_images, list_scans, read_poses,
+};
 use super::report::{Problem, ScanReport};
 use super::sample::{build_sample, FrameData, Sample, SampleConfig};
 
@@ -99,38 +101,6 @@ pub struct RellisDataset {
     report: ScanReport,
 }
 
-fn list_dir(dir: &Path) -> Result<Vec<PathBuf>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| DataError::io(dir, e))?;
-    let mut paths = Vec::new();
-    for entry in entries {
-        paths.push(entry.map_err(|e| DataError::io(dir, e))?.path());
-    }
-    paths.sort();
-    Ok(paths)
-}
-
-fn file_name(path: &Path) -> &str {
-    path.file_name().and_then(|n| n.to_str()).unwrap_or("")
-}
-
-/// The frame number of `frame<6 digits>-<stamp>.jpg` (characters 5..11, as the reference).
-fn image_frame_id(name: &str) -> Option<usize> {
-    let digits = name.strip_prefix("frame")?.get(..6)?;
-    digits
-        .bytes()
-        .all(|b| b.is_ascii_digit())
-        .then(|| digits.parse().ok())?
-}
-
-/// The first existing candidate, else the first one (for the error message).
-fn first_existing(candidates: &[PathBuf]) -> PathBuf {
-    candidates
-        .iter()
-        .find(|p| p.exists())
-        .unwrap_or(&candidates[0])
-        .clone()
-}
-
 impl RellisDataset {
     /// Scans `root` (the folder holding the sequence folders). Problems with single frames or
     /// sequences go into [`RellisDataset::report`]; only an unreadable root or a requested
@@ -193,11 +163,11 @@ impl RellisDataset {
                     continue;
                 }
             };
-            let scans = Self::list_scans(&dir, &name, &mut report)?;
-            let images = Self::list_images(&dir, &name, &mut report)?;
+            let scans = list_scans(&dir, &name, &mut report)?;
+            let images = list_images(&dir, &name, &mut report)?;
             let poses = match &cfg.footprint {
                 None => None,
-                Some(_) => Self::read_poses(
+                Some(_) => read_poses(
                     &dir,
                     &calibration_tree.join(&name),
                     scans.len(),
@@ -267,86 +237,6 @@ impl RellisDataset {
             frames,
             report,
         })
-    }
-
-    fn list_scans(
-        dir: &Path,
-        name: &str,
-        report: &mut ScanReport,
-    ) -> Result<Vec<(usize, PathBuf)>> {
-        let scan_dir = dir.join("os1_cloud_node_kitti_bin");
-        if !scan_dir.is_dir() {
-            report.problems.push(Problem::MissingFile {
-                frame: name.to_string(),
-                missing: scan_dir,
-            });
-            return Ok(Vec::new());
-        }
-        let mut scans = Vec::new();
-        for path in list_dir(&scan_dir)? {
-            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-            match stem.parse::<usize>() {
-                Ok(id) if path.extension().is_some_and(|e| e == "bin") => scans.push((id, path)),
-                _ => report.problems.push(Problem::UnexpectedName { path }),
-            }
-        }
-        scans.sort();
-        Ok(scans)
-    }
-
-    fn list_images(
-        dir: &Path,
-        name: &str,
-        report: &mut ScanReport,
-    ) -> Result<Vec<(usize, PathBuf)>> {
-        let image_dir = dir.join("pylon_camera_node");
-        if !image_dir.is_dir() {
-            report.problems.push(Problem::MissingFile {
-                frame: name.to_string(),
-                missing: image_dir,
-            });
-            return Ok(Vec::new());
-        }
-        let mut images = Vec::new();
-        for path in list_dir(&image_dir)? {
-            match image_frame_id(file_name(&path)) {
-                Some(id) => images.push((id, path)),
-                None => report.problems.push(Problem::UnexpectedName { path }),
-            }
-        }
-        images.sort();
-        Ok(images)
-    }
-
-    fn read_poses(
-        dir: &Path,
-        calibration_dir: &Path,
-        scans: usize,
-        report: &mut ScanReport,
-    ) -> Option<Vec<Matrix4<f64>>> {
-        let path = first_existing(&[dir.join("poses.txt"), calibration_dir.join("poses.txt")]);
-        if !path.exists() {
-            report.problems.push(Problem::MissingPoses { path });
-            return None;
-        }
-        match read_kitti_poses(&path) {
-            Ok(poses) if poses.len() == scans => Some(poses),
-            Ok(poses) => {
-                report.problems.push(Problem::PoseCount {
-                    path,
-                    poses: poses.len(),
-                    frames: scans,
-                });
-                None
-            }
-            Err(e) => {
-                report.problems.push(Problem::UnreadablePoses {
-                    path,
-                    error: e.to_string(),
-                });
-                None
-            }
-        }
     }
 
     pub fn root(&self) -> &Path {
@@ -536,17 +426,5 @@ impl FrameSource for RellisDataset {
 
     fn load_sample(&self, index: usize, flip: bool, seed: u64) -> Result<Sample> {
         build_sample(&self.frame_data(index, seed)?, &self.cfg.sample, flip)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn frame_ids_come_from_the_image_name() {
-        assert_eq!(image_frame_id("frame000104-1581624663_149.jpg"), Some(104));
-        assert_eq!(image_frame_id("frame12-1.jpg"), None);
-        assert_eq!(image_frame_id("image000104.jpg"), None);
     }
 }
