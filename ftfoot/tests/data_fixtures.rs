@@ -480,3 +480,69 @@ fn orfd_bad_inputs_are_reported_or_typed_errors() {
         Err(DataError::Layout { .. })
     ));
 }
+
+#[test]
+fn rellis_frame_selection_follows_the_reference_keys() {
+    let dir = TempDir::new("rellis-select");
+    write_rellis(dir.path());
+    let root = dir.path().join("Rellis-3D");
+    let names = |cfg: RellisConfig| {
+        let d = RellisDataset::open(&root, cfg).unwrap();
+        (0..d.len()).map(|i| d.frame_name(i)).collect::<Vec<_>>()
+    };
+    let mut cfg = rellis_config();
+    cfg.load_interval = 2;
+    assert_eq!(names(cfg.clone()), ["00000_000000", "00000_000002"]);
+    cfg.max_frames = Some(1);
+    assert_eq!(names(cfg), ["00000_000000"]);
+    // Sequence 0's reference window starts at scan 100: none of the 3 scans is inside.
+    let mut cfg = rellis_config();
+    cfg.reference_windows = true;
+    assert!(names(cfg).is_empty());
+    let mut cfg = rellis_config();
+    cfg.sequences = vec!["00001".into()];
+    assert!(matches!(
+        RellisDataset::open(&root, cfg),
+        Err(DataError::Layout { .. })
+    ));
+}
+
+#[test]
+fn rellis_reference_depth_mode_is_not_cached() {
+    let dir = TempDir::new("rellis-shuffle");
+    write_rellis(dir.path());
+    let mut cfg = rellis_config();
+    cfg.collision = ftfoot::data::Collision::ShuffledLastWrite { seed: 9 };
+    let dataset = RellisDataset::open(&dir.path().join("Rellis-3D"), cfg).unwrap();
+    let depth = dataset.depth(0, 1).unwrap();
+    assert!(depth.count_valid() > 100);
+    let cache = dir
+        .path()
+        .join("Rellis-3D-custom")
+        .join("00000")
+        .join("depth");
+    assert!(
+        !cache.exists(),
+        "a random draw must not be frozen in the cache"
+    );
+    // The flat ground has one point per pixel at most here, so any order gives the z-buffer.
+    let nearest = RellisDataset::open(&dir.path().join("Rellis-3D"), rellis_config())
+        .unwrap()
+        .depth(0, 0)
+        .unwrap();
+    assert_eq!(depth.count_valid(), nearest.count_valid());
+    let cache = dir
+        .path()
+        .join("Rellis-3D-custom")
+        .join("00000")
+        .join("depth");
+    assert!(
+        cache.join("000000.png").is_file(),
+        "z-buffer depth is cached"
+    );
+    assert_eq!(
+        std::fs::read_dir(&cache).unwrap().count(),
+        2,
+        "000000.png and settings.txt only"
+    );
+}
