@@ -220,3 +220,56 @@ fn rellis_sample_loads_through_the_dataset_api() {
     assert!(cache.join("depth").join("000104.png").is_file());
     assert_eq!(dataset.load_sample(0, false, 0).unwrap(), sample);
 }
+
+#[test]
+fn orfd_metric_normals_of_the_road_point_up() {
+    use ftfoot::data::{estimate_normals, NormalConfig, PixelDepth};
+    let ts = "1623721491895";
+    let calib = read_orfd_calibration(&orfd_dir().join("calib").join(format!("{ts}.txt"))).unwrap();
+    let depth =
+        DepthImage::read_png(&orfd_dir().join("dense_depth").join(format!("{ts}.png"))).unwrap();
+    // The ground in front of the car: bottom rows, every 4th pixel of the dense depth.
+    let mut pixels = Vec::new();
+    for row in (520..720).step_by(4) {
+        for col in (0..1280).step_by(4) {
+            let d = depth.at(row, col) as f64;
+            if d > 0.0 {
+                pixels.push(PixelDepth {
+                    row: row as f64,
+                    col: col as f64,
+                    depth: d,
+                });
+            }
+        }
+    }
+    let normals = estimate_normals(&pixels, &calib.intrinsics, &NormalConfig::metric());
+    assert!(
+        normals.len() > pixels.len() / 2,
+        "{} of {}",
+        normals.len(),
+        pixels.len()
+    );
+    // The car's up axis seen from the camera is the third column of cam_RT's rotation,
+    // reordered as (n_row = y, n_col = x, n_depth = z).
+    let text = std::fs::read_to_string(orfd_dir().join("calib").join(format!("{ts}.txt"))).unwrap();
+    let cam_rt: Vec<f32> = text
+        .lines()
+        .find_map(|l| l.strip_prefix("cam_RT:"))
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let cam_rt_up = [cam_rt[6], cam_rt[2], cam_rt[10]];
+    let mut cosines: Vec<f32> = normals
+        .iter()
+        .filter(|n| (480..800).contains(&n.col))
+        .map(|n| n.normal.iter().zip(&cam_rt_up).map(|(a, b)| a * b).sum())
+        .collect();
+    cosines.sort_by(f32::total_cmp);
+    let median = cosines[cosines.len() / 2];
+    eprintln!(
+        "{} road normals, median cosine to up {median:.3}",
+        cosines.len()
+    );
+    assert!(median > 15f32.to_radians().cos(), "median cosine {median}");
+}
