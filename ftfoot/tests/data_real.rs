@@ -273,3 +273,59 @@ fn orfd_metric_normals_of_the_road_point_up() {
     );
     assert!(median > 15f32.to_radians().cos(), "median cosine {median}");
 }
+
+#[test]
+fn orfd_sample_loads_through_the_dataset_api_in_the_sequence_layout() {
+    use ftfoot::data::{OrfdConfig, OrfdDataset};
+    // The official tree is <root>/<split>/<sequence>/...; the shared sample is one sequence.
+    let root = TempDir::new("orfd-real");
+    std::fs::create_dir_all(root.path().join("testing")).unwrap();
+    std::os::unix::fs::symlink(orfd_dir(), root.path().join("testing").join("y0613_1242")).unwrap();
+    let mut cfg = OrfdConfig::reference("testing");
+    cfg.footprint = None;
+    // The sample ships dense depth only; keep the normal estimation small (bottom 10%).
+    cfg.depth_folder = "dense_depth".into();
+    cfg.normal_skip_top_fraction = 0.9;
+    cfg.sample.flip_probability = 0.0;
+    cfg.cache_dir = Some(root.path().join("cache"));
+    cfg.max_frames = Some(1);
+    let dataset = OrfdDataset::open(root.path(), cfg).unwrap();
+    let report = dataset.report();
+    assert_eq!(report.frames, 1);
+    let missing_gt = report
+        .problems
+        .iter()
+        .filter(|p| matches!(p, Problem::MissingOptional { .. }))
+        .count();
+    assert_eq!(missing_gt, 3, "{report}");
+    assert_eq!(dataset.frames()[0].sequence, "y0613_1242");
+    let sample = dataset.load_sample(0, false, 0).unwrap();
+    assert_eq!(
+        (sample.name.as_str(), sample.height, sample.width),
+        ("1623721491895", 360, 640)
+    );
+    let plane = 360 * 640;
+    let depth = &sample.rgbd[3 * plane..];
+    // ORFD depth channel = metres / 256: all below 100/256, and the dense depth fills most of
+    // the lower half of the image.
+    assert!(depth.iter().all(|&d| (0.0..0.4).contains(&d)));
+    let lower = &depth[180 * 640..];
+    let measured = lower.iter().filter(|&&d| d > 0.0).count();
+    assert!(measured > lower.len() / 2, "{measured} of {}", lower.len());
+    let valid_rows: Vec<usize> = (0..360)
+        .filter(|&r| sample.normal_valid[r * 640..(r + 1) * 640].contains(&1))
+        .collect();
+    assert!(
+        !valid_rows.is_empty() && valid_rows[0] >= 320,
+        "normals only where asked: {valid_rows:?}"
+    );
+    assert!(sample.freespace.is_none() && sample.footprint.is_none());
+    assert!(
+        root.path()
+            .join("cache/testing")
+            .read_dir()
+            .unwrap()
+            .count()
+            > 0
+    );
+}

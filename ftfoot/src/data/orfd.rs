@@ -3,6 +3,9 @@
 //! gt_image/<ts>_fillcolor.png, calib/<ts>.txt}` with poses in
 //! `<root>/ORFD-custom/<split>/pose/pose_<seqkey>.csv`, the sequence key being the first 8
 //! characters of the timestamp. Preprocessed files are cached in `<root>/ORFD-custom/<split>/`.
+//!
+//! The official per-sequence tree `<root>/<split>/<sequence>/{image_data, ...}` is read too;
+//! there the sequence key is the folder name.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -33,6 +36,8 @@ pub struct OrfdConfig {
     /// `None`: no footprints (the testing split needs none).
     pub footprint: Option<FootprintConfig>,
     pub normals: NormalConfig,
+    /// The depth folder: `sparse_depth` (reference) or `dense_depth`.
+    pub depth_folder: String,
     /// Normals skip the top part of the image (reference: rows < 2/5 of the height) ...
     pub normal_skip_top_fraction: f64,
     /// ... and depths beyond this (reference: value/4096 > 8, i.e. 128 m).
@@ -52,6 +57,7 @@ impl OrfdConfig {
             sample: SampleConfig::orfd(),
             footprint: Some(FootprintConfig::orfd()),
             normals: NormalConfig::orfd_reference(),
+            depth_folder: "sparse_depth".into(),
             normal_skip_top_fraction: 0.4,
             normal_max_depth_m: 128.0,
             load_interval: 1,
@@ -67,8 +73,10 @@ impl OrfdConfig {
 pub struct OrfdFrame {
     /// The 13-digit millisecond timestamp.
     pub timestamp: String,
+    /// The pose group: first 8 timestamp characters (flat layout) or the sequence folder.
+    pub sequence: String,
     pub image: PathBuf,
-    pub sparse_depth: PathBuf,
+    pub depth: PathBuf,
     pub calib: PathBuf,
     pub ground_truth: Option<PathBuf>,
     /// (pose group, line in its pose file), when the group's poses match its frames.
@@ -86,40 +94,42 @@ pub struct OrfdDataset {
 }
 
 impl OrfdDataset {
-    /// Scans `<root>/Final_Dataset/<split>`. Problems with single frames go into the report;
-    /// a missing split folder is an error.
+    /// Scans `<root>/Final_Dataset/<split>` (or `<root>/<split>/<sequence>`). Problems with
+    /// single frames go into the report; a missing split folder is an error.
     pub fn open(root: &Path, cfg: OrfdConfig) -> Result<Self> {
-        let split_dir = root.join("Final_Dataset").join(&cfg.split);
-        let image_dir = split_dir.join("image_data");
-        if !image_dir.is_dir() {
-            return Err(DataError::Layout {
-                path: image_dir,
-                message: "ORFD split folder has no image_data".into(),
-            });
-        }
+        let folders = split_folders(root, &cfg.split)?;
         let mut report = ScanReport {
-            root: split_dir.clone(),
+            root: root.to_path_buf(),
             ..ScanReport::default()
         };
+        // (sequence key, timestamp, folder), in natural order within each folder.
         let mut names = Vec::new();
-        for entry in std::fs::read_dir(&image_dir).map_err(|e| DataError::io(&image_dir, e))? {
-            let path = entry.map_err(|e| DataError::io(&image_dir, e))?.path();
-            let stem = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("")
-                .to_string();
-            if path.extension().is_some_and(|e| e == "png")
-                && stem.len() >= 8
-                && stem.bytes().all(|b| b.is_ascii_digit())
-            {
-                names.push(stem);
-            } else {
-                report.problems.push(Problem::UnexpectedName { path });
+        for (sequence, dir) in &folders {
+            let image_dir = dir.join("image_data");
+            let mut stems = Vec::new();
+            for entry in std::fs::read_dir(&image_dir).map_err(|e| DataError::io(&image_dir, e))? {
+                let path = entry.map_err(|e| DataError::io(&image_dir, e))?.path();
+                let stem = path
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("")
+                    .to_string();
+                if path.extension().is_some_and(|e| e == "png")
+                    && stem.len() >= 8
+                    && stem.bytes().all(|b| b.is_ascii_digit())
+                {
+                    stems.push(stem);
+                } else {
+                    report.problems.push(Problem::UnexpectedName { path });
+                }
+            }
+            // Natural order of digit strings: shorter first, then lexicographic.
+            stems.sort_by(|a, b| a.len().cmp(&b.len()).then(a.cmp(b)));
+            for ts in stems {
+                let key = sequence.clone().unwrap_or_else(|| ts[..8].to_string());
+                names.push((key, ts, dir.clone()));
             }
         }
-        // Natural order of equal-length digit strings; shorter ones first.
-        names.sort_by(|a, b| a.len().cmp(&b.len()).then(a.cmp(b)));
 
         let custom = root.join("ORFD-custom").join(&cfg.split);
         let cache = Cache::new(
@@ -129,10 +139,10 @@ impl OrfdDataset {
                 .unwrap_or_else(|| custom.clone()),
         );
         let mut frames = Vec::new();
-        for ts in &names {
+        for (key, ts, dir) in &names {
             let files = [
-                split_dir.join("sparse_depth").join(format!("{ts}.png")),
-                split_dir.join("calib").join(format!("{ts}.txt")),
+                dir.join(&cfg.depth_folder).join(format!("{ts}.png")),
+                dir.join("calib").join(format!("{ts}.txt")),
             ];
             if let Some(missing) = files.iter().find(|p| !p.is_file()) {
                 report.problems.push(Problem::MissingFile {
@@ -141,9 +151,7 @@ impl OrfdDataset {
                 });
                 continue;
             }
-            let gt = split_dir
-                .join("gt_image")
-                .join(format!("{ts}_fillcolor.png"));
+            let gt = dir.join("gt_image").join(format!("{ts}_fillcolor.png"));
             let ground_truth = if gt.is_file() {
                 Some(gt)
             } else {
@@ -153,11 +161,12 @@ impl OrfdDataset {
                 });
                 None
             };
-            let [sparse_depth, calib] = files;
+            let [depth, calib] = files;
             frames.push(OrfdFrame {
                 timestamp: ts.clone(),
-                image: image_dir.join(format!("{ts}.png")),
-                sparse_depth,
+                sequence: key.clone(),
+                image: dir.join("image_data").join(format!("{ts}.png")),
+                depth,
                 calib,
                 ground_truth,
                 pose: None,
@@ -189,14 +198,14 @@ impl OrfdDataset {
     /// Reads one pose file per sequence key; line i belongs to the key's i-th image (every
     /// image of the split counts, as the reference's pose estimation saw them all).
     fn attach_poses(
-        names: &[String],
+        names: &[(String, String, PathBuf)],
         frames: &mut [OrfdFrame],
         pose_dir: &Path,
         report: &mut ScanReport,
     ) -> Vec<Vec<Matrix4<f64>>> {
         let mut groups: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
-        for ts in names {
-            groups.entry(&ts[..8]).or_default().push(ts);
+        for (key, ts, _) in names {
+            groups.entry(key).or_default().push(ts);
         }
         let mut poses = Vec::new();
         for (key, members) in groups {
@@ -208,6 +217,9 @@ impl OrfdDataset {
             match read_csv_poses(&path) {
                 Ok(p) if p.len() == members.len() => {
                     for frame in frames.iter_mut() {
+                        if frame.sequence != key {
+                            continue;
+                        }
                         if let Some(line) = members.iter().position(|m| *m == frame.timestamp) {
                             frame.pose = Some((poses.len(), line));
                         }
@@ -268,9 +280,9 @@ impl OrfdDataset {
         read_orfd_calibration(&self.frame(index)?.calib)
     }
 
-    /// The dataset's sparse depth, metres.
+    /// The frame's depth image (`depth_folder`), metres.
     pub fn depth(&self, index: usize) -> Result<DepthImage> {
-        DepthImage::read_png(&self.frame(index)?.sparse_depth)
+        DepthImage::read_png(&self.frame(index)?.depth)
     }
 
     /// Normals from the sparse depth (reference `orfd_surface_normal_from_depth`); cached.
@@ -303,13 +315,14 @@ impl OrfdDataset {
         let key = CacheKey {
             kind: "surface_normal",
             settings: format!(
-                "{} top {} max {}",
+                "{} {} top {} max {}",
                 self.cfg.normals.cache_tag(),
+                self.cfg.depth_folder,
                 self.cfg.normal_skip_top_fraction,
                 self.cfg.normal_max_depth_m
             ),
             default_settings: format!(
-                "{} top 0.4 max 128",
+                "{} sparse_depth top 0.4 max 128",
                 NormalConfig::orfd_reference().cache_tag()
             ),
             file: format!("{}.npy", frame.timestamp),
@@ -393,6 +406,36 @@ impl OrfdDataset {
             freespace: self.freespace(index)?,
         })
     }
+}
+
+/// The folders of a split: the flat `Final_Dataset/<split>` (no sequence key of its own) or
+/// every sequence folder of `<split>/` holding `image_data`.
+fn split_folders(root: &Path, split: &str) -> Result<Vec<(Option<String>, PathBuf)>> {
+    let flat = root.join("Final_Dataset").join(split);
+    if flat.join("image_data").is_dir() {
+        return Ok(vec![(None, flat)]);
+    }
+    let tree = root.join(split);
+    let mut folders = Vec::new();
+    if tree.is_dir() {
+        for entry in std::fs::read_dir(&tree).map_err(|e| DataError::io(&tree, e))? {
+            let dir = entry.map_err(|e| DataError::io(&tree, e))?.path();
+            if dir.join("image_data").is_dir() {
+                let name = dir.file_name().map(|n| n.to_string_lossy().into_owned());
+                folders.push((name, dir));
+            }
+        }
+    }
+    folders.sort();
+    if folders.is_empty() {
+        return Err(DataError::Layout {
+            path: root.to_path_buf(),
+            message: format!(
+                "no ORFD split `{split}`: expected Final_Dataset/{split}/image_data or {split}/<sequence>/image_data"
+            ),
+        });
+    }
+    Ok(folders)
 }
 
 impl FrameSource for OrfdDataset {
