@@ -157,9 +157,13 @@ fn rellis_fixture_round_trip() {
         .collect();
     assert!(bad.is_empty(), "{bad:?}");
 
+    // Preparing every frame fills the cache without errors.
+    assert!(ftfoot::data::prepare_all(&dataset, || ()).is_empty());
     // Cached files exist and a reopened dataset reads exactly the same sample.
     let cache = dir.path().join("Rellis-3D-custom").join("00000");
-    assert!(cache.join("depth/000000.png").is_file());
+    for frame in ["000000", "000001", "000002"] {
+        assert!(cache.join(format!("depth/{frame}.png")).is_file());
+    }
     let reopened = RellisDataset::open(&dir.path().join("Rellis-3D"), rellis_config()).unwrap();
     assert_eq!(reopened.load_sample(0, false, 0).unwrap(), sample);
     assert!(cache.read_dir().unwrap().any(|e| e

@@ -28,6 +28,28 @@ pub trait FrameSource: Send + Sync + 'static {
     fn flip_probability(&self) -> f64;
     /// Loads one sample; `seed` drives any randomness of the preprocessing itself.
     fn load_sample(&self, index: usize, flip: bool, seed: u64) -> Result<Sample>;
+    /// Computes and caches the frame's preprocessing (the reference's `data_prep` step)
+    /// without building a sample; by default it builds one and drops it.
+    fn prepare(&self, index: usize) -> Result<()> {
+        self.load_sample(index, false, 0).map(|_| ())
+    }
+}
+
+/// Runs [`FrameSource::prepare`] over every frame in parallel, calling `progress` after each
+/// frame (from worker threads), and returns the frames that failed.
+pub fn prepare_all<S: FrameSource>(source: &S, progress: impl Fn() + Sync) -> Vec<SkippedFrame> {
+    use rayon::prelude::*;
+    (0..source.len())
+        .into_par_iter()
+        .filter_map(|index| {
+            let result = source.prepare(index);
+            progress();
+            result.err().map(|error| SkippedFrame {
+                name: source.frame_name(index),
+                error: error.to_string(),
+            })
+        })
+        .collect()
 }
 
 /// How epochs are drawn.
@@ -248,6 +270,18 @@ mod tests {
         assert_ne!(names, other, "a new epoch reshuffles");
         let flips = plan.iter().filter(|p| p.1).count();
         assert!(flips > 3 && flips < 20, "{flips}");
+    }
+
+    #[test]
+    fn prepare_all_visits_every_frame_and_lists_the_failures() {
+        let visited = std::sync::atomic::AtomicUsize::new(0);
+        let failed = prepare_all(&Fake, || {
+            visited.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        });
+        assert_eq!(visited.into_inner(), 23);
+        let mut names: Vec<String> = failed.into_iter().map(|f| f.name).collect();
+        names.sort();
+        assert_eq!(names, ["f0", "f10", "f15", "f20", "f5"]);
     }
 
     #[test]

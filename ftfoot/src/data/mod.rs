@@ -46,7 +46,7 @@ pub use depth::{Collision, DepthImage, DepthScale};
 pub use error::{DataError, Result};
 pub use footprint::{footprint_mask, FootprintConfig, Mask};
 pub use lidar::LidarPoint;
-pub use loader::{EpochLoader, FrameSource, LoaderConfig};
+pub use loader::{prepare_all, EpochLoader, FrameSource, LoaderConfig, SkippedFrame};
 pub use normal_image::NormalImage;
 pub use normals::{estimate_normals, NormalConfig, NormalPoint, NormalSpace, PixelDepth};
 pub use orfd::{OrfdConfig, OrfdDataset};

@@ -456,4 +456,10 @@ impl FrameSource for OrfdDataset {
     fn load_sample(&self, index: usize, flip: bool, _seed: u64) -> Result<Sample> {
         build_sample(&self.frame_data(index)?, &self.cfg.sample, flip)
     }
+
+    fn prepare(&self, index: usize) -> Result<()> {
+        self.normals(index)?;
+        self.footprint(index)?;
+        Ok(())
+    }
 }

@@ -427,4 +427,11 @@ impl FrameSource for RellisDataset {
     fn load_sample(&self, index: usize, flip: bool, seed: u64) -> Result<Sample> {
         build_sample(&self.frame_data(index, seed)?, &self.cfg.sample, flip)
     }
+
+    fn prepare(&self, index: usize) -> Result<()> {
+        self.depth(index, 0)?;
+        self.normals(index)?;
+        self.footprint(index)?;
+        Ok(())
+    }
 }
