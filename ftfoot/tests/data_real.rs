@@ -50,6 +50,10 @@ fn rellis_projection_agrees_with_the_label_image() {
         131_072
     );
     let (landed, agreement) = label_agreement(&rellis("transforms.yaml"));
+    eprintln!(
+        "{landed} labelled points in the image, {:.1}% agree",
+        100.0 * agreement
+    );
     assert!(landed > 5000, "only {landed} labelled points in the image");
     assert!(agreement >= 0.75, "label agreement {agreement:.3}");
 }
@@ -60,8 +64,8 @@ fn rellis_wrong_convention_is_detected() {
     // check, proving the test can tell conventions apart.
     let dir = TempDir::new("rellis-conv");
     let text = std::fs::read_to_string(rellis("transforms.yaml")).unwrap();
-    // Conjugating q (negating x, y, z) and negating t is not the inverse: it inverts the
-    // rotation only, which the label test detects.
+    // Conjugating q (negating x, y, z) inverts the rotation only: the same error as
+    // forgetting the inverse, up to the 0.2 m translation.
     let flipped = text
         .replace("x: 0.51206185", "x: -0.51206185")
         .replace("y: 0.49024953", "y: -0.49024953")
@@ -69,6 +73,7 @@ fn rellis_wrong_convention_is_detected() {
     let path = dir.path().join("transforms.yaml");
     std::fs::write(&path, flipped).unwrap();
     let (_, agreement) = label_agreement(&path);
+    eprintln!("wrong rotation: {:.1}% agree", 100.0 * agreement);
     assert!(
         agreement < 0.3,
         "a wrong rotation still agrees {agreement:.3}"
@@ -214,4 +219,113 @@ fn rellis_sample_loads_through_the_dataset_api() {
     assert!(cache.join("surface_normal").join("000104.npy").is_file());
     assert!(cache.join("depth").join("000104.png").is_file());
     assert_eq!(dataset.load_sample(0, false, 0).unwrap(), sample);
+}
+
+#[test]
+fn orfd_metric_normals_of_the_road_point_up() {
+    use ftfoot::data::{estimate_normals, NormalConfig, PixelDepth};
+    let ts = "1623721491895";
+    let calib = read_orfd_calibration(&orfd_dir().join("calib").join(format!("{ts}.txt"))).unwrap();
+    let depth =
+        DepthImage::read_png(&orfd_dir().join("dense_depth").join(format!("{ts}.png"))).unwrap();
+    // The ground in front of the car: bottom rows, every 4th pixel of the dense depth.
+    let mut pixels = Vec::new();
+    for row in (520..720).step_by(4) {
+        for col in (0..1280).step_by(4) {
+            let d = depth.at(row, col) as f64;
+            if d > 0.0 {
+                pixels.push(PixelDepth {
+                    row: row as f64,
+                    col: col as f64,
+                    depth: d,
+                });
+            }
+        }
+    }
+    let normals = estimate_normals(&pixels, &calib.intrinsics, &NormalConfig::metric());
+    assert!(
+        normals.len() > pixels.len() / 2,
+        "{} of {}",
+        normals.len(),
+        pixels.len()
+    );
+    // The car's up axis seen from the camera is the third column of cam_RT's rotation,
+    // reordered as (n_row = y, n_col = x, n_depth = z).
+    let text = std::fs::read_to_string(orfd_dir().join("calib").join(format!("{ts}.txt"))).unwrap();
+    let cam_rt: Vec<f32> = text
+        .lines()
+        .find_map(|l| l.strip_prefix("cam_RT:"))
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let cam_rt_up = [cam_rt[6], cam_rt[2], cam_rt[10]];
+    let mut cosines: Vec<f32> = normals
+        .iter()
+        .filter(|n| (480..800).contains(&n.col))
+        .map(|n| n.normal.iter().zip(&cam_rt_up).map(|(a, b)| a * b).sum())
+        .collect();
+    cosines.sort_by(f32::total_cmp);
+    let median = cosines[cosines.len() / 2];
+    eprintln!(
+        "{} road normals, median cosine to up {median:.3}",
+        cosines.len()
+    );
+    assert!(median > 15f32.to_radians().cos(), "median cosine {median}");
+}
+
+#[test]
+fn orfd_sample_loads_through_the_dataset_api_in_the_sequence_layout() {
+    use ftfoot::data::{OrfdConfig, OrfdDataset};
+    // The official tree is <root>/<split>/<sequence>/...; the shared sample is one sequence.
+    let root = TempDir::new("orfd-real");
+    std::fs::create_dir_all(root.path().join("testing")).unwrap();
+    std::os::unix::fs::symlink(orfd_dir(), root.path().join("testing").join("y0613_1242")).unwrap();
+    let mut cfg = OrfdConfig::reference("testing");
+    cfg.footprint = None;
+    // The sample ships dense depth only; keep the normal estimation small (bottom 10%).
+    cfg.depth_folder = "dense_depth".into();
+    cfg.normal_skip_top_fraction = 0.9;
+    cfg.sample.flip_probability = 0.0;
+    cfg.cache_dir = Some(root.path().join("cache"));
+    cfg.max_frames = Some(1);
+    let dataset = OrfdDataset::open(root.path(), cfg).unwrap();
+    let report = dataset.report();
+    assert_eq!(report.frames, 1);
+    let missing_gt = report
+        .problems
+        .iter()
+        .filter(|p| matches!(p, Problem::MissingOptional { .. }))
+        .count();
+    assert_eq!(missing_gt, 3, "{report}");
+    assert_eq!(dataset.frames()[0].sequence, "y0613_1242");
+    let sample = dataset.load_sample(0, false, 0).unwrap();
+    assert_eq!(
+        (sample.name.as_str(), sample.height, sample.width),
+        ("1623721491895", 360, 640)
+    );
+    let plane = 360 * 640;
+    let depth = &sample.rgbd[3 * plane..];
+    // ORFD depth channel = metres / 256: all below 100/256, and the dense depth fills most of
+    // the lower half of the image.
+    assert!(depth.iter().all(|&d| (0.0..0.4).contains(&d)));
+    let lower = &depth[180 * 640..];
+    let measured = lower.iter().filter(|&&d| d > 0.0).count();
+    assert!(measured > lower.len() / 2, "{measured} of {}", lower.len());
+    let valid_rows: Vec<usize> = (0..360)
+        .filter(|&r| sample.normal_valid[r * 640..(r + 1) * 640].contains(&1))
+        .collect();
+    assert!(
+        !valid_rows.is_empty() && valid_rows[0] >= 320,
+        "normals only where asked: {valid_rows:?}"
+    );
+    assert!(sample.freespace.is_none() && sample.footprint.is_none());
+    assert!(
+        root.path()
+            .join("cache/testing")
+            .read_dir()
+            .unwrap()
+            .count()
+            > 0
+    );
 }
