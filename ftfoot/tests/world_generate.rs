@@ -204,7 +204,7 @@ fn orfd_layout_has_the_reference_files_and_formats() {
     }
     let bin = std::fs::read(split.join(format!("lidar_data/{ts}.bin"))).unwrap();
     assert!(
-        !bin.is_empty() && bin.len() % 20 == 0,
+        !bin.is_empty() && bin.len().is_multiple_of(20),
         "ORFD points are 5 f32"
     );
     let pose =

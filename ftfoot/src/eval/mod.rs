@@ -3,5 +3,4 @@
 pub mod metrics;
 pub mod plot;
 
-
 pub use metrics::{Confusion, FreespaceScores, ThresholdSweep};
