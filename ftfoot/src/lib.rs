@@ -1,6 +1,9 @@
 //! Follow the Footprints: the FtFoot model, its losses, data, training, evaluation and planning.
 
+pub mod cli;
 pub mod data;
 pub mod eval;
 pub mod loss;
+pub mod model;
+pub mod train;
 pub mod world;

@@ -232,17 +232,30 @@ pub fn load<T: Float>(
             }
         }
     }
+    Ok(meta_from(&metadata))
+}
+
+fn meta_from(metadata: &HashMap<String, String>) -> CheckpointMeta {
     let number = |key: &str| metadata.get(key).and_then(|v| v.parse().ok()).unwrap_or(0);
     let extra = metadata
         .iter()
         .filter(|(k, _)| !["format", "epoch", "step", "optimizer"].contains(&k.as_str()))
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
-    Ok(CheckpointMeta {
+    CheckpointMeta {
         epoch: number("epoch"),
         step: number("step"),
         extra,
-    })
+    }
+}
+
+/// The epoch, step and extra metadata of a checkpoint, without loading any tensor (e.g. to
+/// read the config a model must be built with before its weights can be loaded).
+pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e.to_string()))?;
+    let (_, header) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| Error::file(path, format!("not a safetensors file: {e}")))?;
+    Ok(meta_from(&header.metadata().clone().unwrap_or_default()))
 }
 
 type SavedOptimizer<T> = (Vec<ParamGroup>, Vec<(String, ParamState<T>)>);

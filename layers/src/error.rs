@@ -33,7 +33,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
-    pub(crate) fn config(module: &'static str, message: impl Into<String>) -> Self {
+    pub fn config(module: &'static str, message: impl Into<String>) -> Self {
         Error::Config {
             module,
             message: message.into(),

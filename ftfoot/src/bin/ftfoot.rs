@@ -1,6 +1,5 @@
-//! The `ftfoot` command line. Subcommands: `generate` (procedural world data) and
-//! `contact-sheet` (a PNG of a few generated frames for people to look at).
-//! Training, evaluation, prediction and planning subcommands are added beside these.
+//! The `ftfoot` command line: `generate` (procedural world data), `contact-sheet` (a PNG of a
+//! few generated frames for people to look at), `train`, `eval` and `predict`.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use ftfoot::world::{
@@ -28,6 +27,12 @@ enum Command {
     Generate(GenerateArgs),
     /// Render the documentation contact sheet (RGB, depth, traversability of two platforms).
     ContactSheet(ContactSheetArgs),
+    /// Train FtFoot (GFL4 by default) from footprints on a dataset.
+    Train(ftfoot::cli::TrainArgs),
+    /// Score a trained model on a split with freespace ground truth, with baselines.
+    Eval(ftfoot::cli::EvalArgs),
+    /// Write traversability maps and overlays for a split, and time the forward pass.
+    Predict(ftfoot::cli::PredictArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -173,6 +178,9 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Generate(a) => run_generate(a),
         Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(|e| e.to_string()),
+        Command::Train(a) => ftfoot::cli::run_train(a),
+        Command::Eval(a) => ftfoot::cli::run_eval(a),
+        Command::Predict(a) => ftfoot::cli::run_predict(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -2,5 +2,7 @@
 
 pub mod metrics;
 pub mod plot;
+pub mod predict;
+pub mod run;
 
 pub use metrics::{Confusion, FreespaceScores, ThresholdSweep};

@@ -60,8 +60,8 @@ impl<T: Float> Extraction<T> {
             let next = layer.forward(tape, x.last().expect("non-empty"))?;
             x.push(next);
         }
-        let up = |m: &Basic2dTrans<T>, below: &Tensor<T>, skip: &Tensor<T>| {
-            crop_like(&m.forward(tape, below)?, skip)
+        let up = |m: &Basic2dTrans<T>, below: &Tensor<T>, skip: &Tensor<T>| -> layers::Result<_> {
+            Ok(crop_like(&m.forward(tape, below)?, skip)?)
         };
         let cat = |a: &Tensor<T>, b: &Tensor<T>| Tensor::concat(&[a, b], 1);
         let dx1_4 = up(&self.dlayer1_4, &x[5], &x[4])?;
