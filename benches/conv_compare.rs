@@ -1,0 +1,54 @@
+//! Times the convolution family on the shapes of `common/conv_shapes.rs` and prints one JSON
+//! line per case (medians in ms); `benches/compare/compare_conv.py` runs this binary and the
+//! same ops in PyTorch in alternating rounds and writes the table of benches/README.md.
+//! Run: `cargo bench --bench conv_compare` (optionally a case-name filter as an argument).
+
+#[path = "common/conv_shapes.rs"]
+mod conv_shapes;
+
+use std::time::{Duration, Instant};
+
+use conv_shapes::{cases, Op};
+
+/// Median milliseconds of `f`: 3 warm-up calls, then at least 10 timed calls and at most 200,
+/// up to about one second of total time.
+fn median_ms(mut f: impl FnMut()) -> f64 {
+    for _ in 0..3 {
+        f();
+    }
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 10 || (times.len() < 200 && start.elapsed() < Duration::from_secs(1)) {
+        let t = Instant::now();
+        f();
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+fn main() {
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with("--"));
+    for case in cases() {
+        if filter
+            .as_ref()
+            .is_some_and(|f| !case.name.contains(f.as_str()))
+        {
+            continue;
+        }
+        let inputs = case.inputs();
+        let fwd = median_ms(|| {
+            std::hint::black_box(case.forward(&inputs.x, &inputs.w, &inputs.beta));
+        });
+        let fwd_bwd = median_ms(|| case.forward_backward(&inputs));
+        let (kind, stride, padding, output_padding) = match case.op {
+            Op::Conv(p) => ("conv", p.stride.0, p.padding.0, 0),
+            Op::ConvT(p) => ("convt", p.stride.0, p.padding.0, p.output_padding.0),
+            Op::BatchNorm => ("bn", 0, 0, 0),
+        };
+        println!(
+            "{{\"name\": \"{}\", \"group\": \"{}\", \"op\": \"{kind}\", \"x\": {:?}, \"w\": {:?}, \"stride\": {stride}, \"padding\": {padding}, \"output_padding\": {output_padding}, \"flops\": {}, \"fwd_ms\": {fwd:.4}, \"fwd_bwd_ms\": {fwd_bwd:.4}}}",
+            case.name, case.group, case.x, case.w, case.flops()
+        );
+    }
+}
