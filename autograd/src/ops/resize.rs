@@ -147,10 +147,14 @@ mod tests {
 
     #[test]
     fn taps_follow_pytorch_index_rules() {
-        // align_corners=false, 2 -> 4: sources -0.25 (clamped to 0), 0.25, 0.75, 1.25.
+        // align_corners=false, 2 -> 4: sources -0.25 (clamped to 0), 0.25, 0.75, 1.25; the last
+        // one's second tap is clamped onto the last pixel.
         let t = linear_taps(2, 4, false);
-        let got: Vec<(usize, f64)> = t.iter().map(|t| (t.i0, t.w1)).collect();
-        assert_eq!(got, vec![(0, 0.0), (0, 0.25), (0, 0.75), (1, 0.0)]);
+        let got: Vec<(usize, usize, f64)> = t.iter().map(|t| (t.i0, t.i1, t.w1)).collect();
+        assert_eq!(
+            got,
+            vec![(0, 1, 0.0), (0, 1, 0.25), (0, 1, 0.75), (1, 1, 0.25)]
+        );
         // align_corners=true, 3 -> 5: sources 0, 0.5, 1, 1.5, 2.
         let t = linear_taps(3, 5, true);
         let got: Vec<(usize, f64)> = t.iter().map(|t| (t.i0, t.w1)).collect();
