@@ -153,6 +153,25 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
+/// The epoch, step and extra metadata of a checkpoint, without loading any tensor (to read
+/// the config a model must be built with before its weights can be loaded).
+pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, e.to_string()))?;
+    let (_, header) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| Error::file(path, format!("not a safetensors file: {e}")))?;
+    Ok(meta_from(header.metadata().clone().unwrap_or_default()))
+}
+
+fn meta_from(metadata: HashMap<String, String>) -> CheckpointMeta {
+    let number = |key: &str| metadata.get(key).and_then(|v| v.parse().ok()).unwrap_or(0);
+    let (epoch, step) = (number("epoch"), number("step"));
+    let extra = metadata
+        .into_iter()
+        .filter(|(k, _)| !["format", "epoch", "step", "optimizer"].contains(&k.as_str()))
+        .collect();
+    CheckpointMeta { epoch, step, extra }
+}
+
 /// Loads the module's entries from `path` (and the optimizer's state, if given). Every
 /// mismatch (missing, unexpected, wrong shape or dtype) is reported together and nothing is
 /// changed unless all entries fit. Returns the epoch, step and extra metadata saved.
@@ -232,17 +251,7 @@ pub fn load<T: Float>(
             }
         }
     }
-    let number = |key: &str| metadata.get(key).and_then(|v| v.parse().ok()).unwrap_or(0);
-    let extra = metadata
-        .iter()
-        .filter(|(k, _)| !["format", "epoch", "step", "optimizer"].contains(&k.as_str()))
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    Ok(CheckpointMeta {
-        epoch: number("epoch"),
-        step: number("step"),
-        extra,
-    })
+    Ok(meta_from(metadata))
 }
 
 type SavedOptimizer<T> = (Vec<ParamGroup>, Vec<(String, ParamState<T>)>);

@@ -33,7 +33,8 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
-    pub(crate) fn config(module: &'static str, message: impl Into<String>) -> Self {
+    /// A configuration error of `module` (also for modules built on this crate).
+    pub fn config(module: &'static str, message: impl Into<String>) -> Self {
         Error::Config {
             module,
             message: message.into(),

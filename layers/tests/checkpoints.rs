@@ -45,6 +45,7 @@ fn round_trip<T: Float>(file: &str) {
         a.conv3.conv.weight.value().data(),
         b.conv3.conv.weight.value().data()
     );
+    assert_eq!(checkpoint::read_meta(&path).unwrap(), meta);
     let loaded = checkpoint::load(&path, &b, None).unwrap();
     assert_eq!(loaded, meta);
     // Eval first (it reads the loaded running statistics), then train.
