@@ -7,6 +7,22 @@
 //!
 //! Every module is generic over the element type: f32 for training, f64 for exact gradient
 //! checks of whole models.
+//!
+//! ```
+//! use autograd::{Tape, Tensor};
+//! use layers::optim::{Optimizer, Rule};
+//! use layers::{BasicBlock, BnConfig, Forward, Init, Module};
+//!
+//! let block = BasicBlock::<f32>::new(3, 8, 2, true, BnConfig::reference(), &mut Init::new(0))?;
+//! assert_eq!(block.named_parameters()[0].0, "conv1.weight");
+//! let mut opt = Optimizer::no_decay_for_1d(Rule::adamw(), &block, 1e-3, 0.05)?;
+//! let tape = Tape::new();
+//! let x = Tensor::uniform(&[1, 3, 16, 16], 0.0, 1.0, 1);
+//! let loss = block.forward(&tape, &x)?.mean()?;
+//! let grads = tape.backward(&loss)?;
+//! opt.step(&block, &grads)?;
+//! # Ok::<(), layers::Error>(())
+//! ```
 
 pub mod activation;
 pub mod basic;
