@@ -33,6 +33,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// A configuration error of `module` (also for modules built on this crate).
     pub fn config(module: &'static str, message: impl Into<String>) -> Self {
         Error::Config {
             module,
