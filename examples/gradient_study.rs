@@ -38,7 +38,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (b.rgbd.to_f64(), b.normals.to_f64(), b.footprint.to_f64())
         }
         None => {
-            let foot = (0..h * w).map(|i| ((i / w) > h / 2 && (i % w).abs_diff(w / 2) < 12) as u8 as f64);
+            let foot =
+                (0..h * w).map(|i| ((i / w) > h / 2 && (i % w).abs_diff(w / 2) < 12) as u8 as f64);
             (
                 Tensor::uniform(&[1, 4, h, w], 0.0, 1.0, 1),
                 Tensor::uniform(&[1, 3, h, w], -1.0, 1.0, 2),
@@ -93,15 +94,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (k, m) in maps.iter().enumerate() {
         let (mh, mw) = (m.shape()[2], m.shape()[3]);
         // Channel 0 weights the extraction feature X, channel 1 the guidance G.
-        save_plane(&m.data()[..mh * mw], mw, mh, &out.join(format!("guide{}_confidence.png", k + 1)))?;
-        let g = grads.get(m).map(|g| g.data()[..mh * mw].iter().map(|v| v.abs()).collect::<Vec<f64>>());
+        save_plane(
+            &m.data()[..mh * mw],
+            mw,
+            mh,
+            &out.join(format!("guide{}_confidence.png", k + 1)),
+        )?;
+        let g = grads.get(m).map(|g| {
+            g.data()[..mh * mw]
+                .iter()
+                .map(|v| v.abs())
+                .collect::<Vec<f64>>()
+        });
         if let Some(g) = g {
             let peak = g.iter().cloned().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
             let scaled: Vec<f64> = g.iter().map(|v| v / peak).collect();
-            save_plane(&scaled, mw, mh, &out.join(format!("guide{}_confidence_grad.png", k + 1)))?;
+            save_plane(
+                &scaled,
+                mw,
+                mh,
+                &out.join(format!("guide{}_confidence_grad.png", k + 1)),
+            )?;
         }
     }
-    println!("wrote the confidence maps and their gradients to {}", out.display());
+    println!(
+        "wrote the confidence maps and their gradients to {}",
+        out.display()
+    );
     Ok(())
 }
 

@@ -62,7 +62,8 @@ impl TrainArgs {
     pub fn config(&self) -> Result<TrainConfig, String> {
         let mut cfg = match &self.config {
             Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                let text =
+                    std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
                 toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
             }
             None => TrainConfig::default(),
@@ -128,7 +129,9 @@ pub fn run_train(a: &TrainArgs) -> Result<(), String> {
         summary.steps,
         summary.seconds,
         summary.metric,
-        summary.best_metric.map_or("-".into(), |v| format!("{v:.4}")),
+        summary
+            .best_metric
+            .map_or("-".into(), |v| format!("{v:.4}")),
         summary.skipped_frames
     );
     Ok(())
@@ -157,7 +160,9 @@ pub struct EvalArgs {
 pub fn load_trained(path: &Path) -> Result<(FtFoot<f32>, TrainConfig), String> {
     let meta = checkpoint::read_meta(path).map_err(|e| e.to_string())?;
     let cfg: TrainConfig = match meta.extra.get("config") {
-        Some(s) => serde_json::from_str(s).map_err(|e| format!("{}: config: {e}", path.display()))?,
+        Some(s) => {
+            serde_json::from_str(s).map_err(|e| format!("{}: config: {e}", path.display()))?
+        }
         None => TrainConfig::default(),
     };
     let model = FtFoot::<f32>::new(cfg.model).map_err(|e| e.to_string())?;
@@ -175,7 +180,8 @@ fn data_for(cfg: &TrainConfig, root: &Option<PathBuf>) -> DataConfig {
 
 pub fn run_eval(a: &EvalArgs) -> Result<(), String> {
     let (model, cfg) = load_trained(&a.checkpoint)?;
-    let split = Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
+    let split =
+        Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
     let ecfg = EvalConfig {
         threshold: a.threshold,
         ..EvalConfig::default()
@@ -197,7 +203,10 @@ pub fn run_eval(a: &EvalArgs) -> Result<(), String> {
         .collect();
     precision_recall_png(&points, &a.out.join("pr_curve.png")).map_err(|e| e.to_string())?;
     println!("frames {}  (threshold {})", report.frames, a.threshold);
-    println!("{:<22} {:>8} {:>9} {:>8} {:>8} {:>8}", "", "acc", "precision", "recall", "F", "IoU");
+    println!(
+        "{:<22} {:>8} {:>9} {:>8} {:>8} {:>8}",
+        "", "acc", "precision", "recall", "F", "IoU"
+    );
     for (name, s) in [
         ("model", report.scores),
         ("baseline: footprint", report.baselines.footprint),
@@ -208,7 +217,11 @@ pub fn run_eval(a: &EvalArgs) -> Result<(), String> {
             s.accuracy, s.precision, s.recall, s.f_score, s.iou
         );
     }
-    println!("median forward {:.1} ms/frame; wrote {}", report.median_forward_ms, a.out.display());
+    println!(
+        "median forward {:.1} ms/frame; wrote {}",
+        report.median_forward_ms,
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -229,7 +242,8 @@ pub struct PredictArgs {
 
 pub fn run_predict(a: &PredictArgs) -> Result<(), String> {
     let (model, cfg) = load_trained(&a.checkpoint)?;
-    let split = Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
+    let split =
+        Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
     let s = predict_to_pngs(&model, &split, &a.out, a.max_frames).map_err(|e| e.to_string())?;
     println!(
         "wrote {} frames to {}; median forward {:.1} ms/frame",

@@ -48,8 +48,14 @@ pub fn predict_to_pngs(
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         let p = traversable_probability(&o.trav, (s.height, s.width))?;
         let name = s.name.replace(['/', '\\'], "_");
-        save(probability_image(&s, &p).into(), &out.join(format!("{name}_trav.png")))?;
-        save(overlay_image(&s, &p).into(), &out.join(format!("{name}_overlay.png")))?;
+        save(
+            probability_image(&s, &p).into(),
+            &out.join(format!("{name}_trav.png")),
+        )?;
+        save(
+            overlay_image(&s, &p).into(),
+            &out.join(format!("{name}_overlay.png")),
+        )?;
     }
     if times.len() > 1 {
         times.remove(0);

@@ -54,7 +54,10 @@ pub struct EvalReport {
 }
 
 /// P(traversable) of one output, upsampled to `(h, w)` as the reference validates.
-pub fn traversable_probability<T: Float>(trav: &Tensor<T>, (h, w): (usize, usize)) -> autograd::Result<Vec<f32>> {
+pub fn traversable_probability<T: Float>(
+    trav: &Tensor<T>,
+    (h, w): (usize, usize),
+) -> autograd::Result<Vec<f32>> {
     let p = trav.softmax(1)?.narrow(1, 1, 1)?;
     let up = p.resize_bilinear((h, w), true)?;
     Ok(up.data().iter().map(|v| v.to_f64() as f32).collect())
@@ -84,7 +87,9 @@ pub fn evaluate(
     for i in 0..split.len() {
         bar.inc(1);
         let sample = split.load_sample(i, false, 0)?;
-        let Some(truth) = sample.freespace.as_ref() else { continue };
+        let Some(truth) = sample.freespace.as_ref() else {
+            continue;
+        };
         let truth_px: Vec<bool> = truth.data.iter().map(|&v| v > 0).collect();
         let rgbd = Tensor::from_vec(sample.rgbd.clone(), &[1, 4, sample.height, sample.width])?;
         let t0 = Instant::now();
@@ -94,8 +99,24 @@ pub fn evaluate(
         let predicted: Vec<bool> = prob.iter().map(|&p| p as f64 > cfg.threshold).collect();
         confusion.add(&truth_px, &predicted);
         sweep.add(&truth_px, &prob);
-        foot.add(&truth_px, &nearest_up(&footprint_plane(&sample), &sample, truth.height, truth.width));
-        geo.add(&truth_px, &nearest_up(&geometry_plane(&sample, cfg.geometry_min_up), &sample, truth.height, truth.width));
+        foot.add(
+            &truth_px,
+            &nearest_up(
+                &footprint_plane(&sample),
+                &sample,
+                truth.height,
+                truth.width,
+            ),
+        );
+        geo.add(
+            &truth_px,
+            &nearest_up(
+                &geometry_plane(&sample, cfg.geometry_min_up),
+                &sample,
+                truth.height,
+                truth.width,
+            ),
+        );
         frames += 1;
     }
     bar.finish_and_clear();

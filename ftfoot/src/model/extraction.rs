@@ -2,10 +2,10 @@
 //! encoder-decoder on the RGB-D input, and the surface-normal head on its last feature.
 
 use autograd::{Float, Tape, Tensor};
+use layers::basic::{Basic2d, Basic2dTrans};
 use layers::conv::Conv2d;
 use layers::resnet::Layer;
 use layers::{child, BnConfig, Entry, Forward, Init, Module};
-use layers::basic::{Basic2d, Basic2dTrans};
 
 use crate::model::crop_like;
 

@@ -42,7 +42,10 @@ impl<T: Float> FtFoot<T> {
     pub fn new(config: ModelConfig) -> layers::Result<Self> {
         let bc = config.base_channels;
         if bc == 0 {
-            return Err(layers::Error::config("FtFoot", "base_channels must be positive"));
+            return Err(layers::Error::config(
+                "FtFoot",
+                "base_channels must be positive",
+            ));
         }
         let bn = config.batch_norm();
         let mut init = Init::new(config.seed);
@@ -70,11 +73,16 @@ impl<T: Float> FtFoot<T> {
         {
             return Err(layers::Error::config(
                 "FtFoot",
-                format!("input {:?} is not (B, 4, H, W) with H, W >= 32", rgbd.shape()),
+                format!(
+                    "input {:?} is not (B, 4, H, W) with H, W >= 32",
+                    rgbd.shape()
+                ),
             ));
         }
         let e = self.extraction.forward(tape, rgbd)?;
-        let f = self.fusion.forward(tape, &e.normals, &e.decoder, &e.deepest)?;
+        let f = self
+            .fusion
+            .forward(tape, &e.normals, &e.decoder, &e.deepest)?;
         let (feat, trav) = self.fsm.forward(tape, &f.feature)?;
         Ok(Output {
             feat,
@@ -101,7 +109,11 @@ impl<T: Float> Module<T> for FtFoot<T> {
 /// `x` cut to the height and width of `like` (the first rows and columns are kept).
 pub(crate) fn crop_like<T: Float>(x: &Tensor<T>, like: &Tensor<T>) -> autograd::Result<Tensor<T>> {
     let (h, w) = (like.shape()[2], like.shape()[3]);
-    let x = if x.shape()[2] > h { x.narrow(2, 0, h)? } else { x.clone() };
+    let x = if x.shape()[2] > h {
+        x.narrow(2, 0, h)?
+    } else {
+        x.clone()
+    };
     if x.shape()[3] > w {
         x.narrow(3, 0, w)
     } else {

@@ -17,10 +17,12 @@ pub struct Batch {
 
 impl Batch {
     pub fn stack(samples: &[Sample]) -> Result<Batch> {
-        let first = samples.first().ok_or_else(|| autograd::Error::InvalidArgument {
-            op: "Batch::stack",
-            message: "an empty batch".into(),
-        })?;
+        let first = samples
+            .first()
+            .ok_or_else(|| autograd::Error::InvalidArgument {
+                op: "Batch::stack",
+                message: "an empty batch".into(),
+            })?;
         let (h, w) = (first.height, first.width);
         let mut rgbd = Vec::with_capacity(samples.len() * 4 * h * w);
         let mut normals = Vec::with_capacity(samples.len() * 3 * h * w);

@@ -16,7 +16,10 @@ pub struct JsonlLog {
 impl JsonlLog {
     /// Appends to `path` (a resumed run continues its log).
     pub fn open(path: &Path) -> std::io::Result<Self> {
-        let f = std::fs::OpenOptions::new().create(true).append(true).open(path)?;
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
         Ok(JsonlLog {
             out: BufWriter::new(f),
         })
@@ -30,13 +33,16 @@ impl JsonlLog {
 }
 
 /// The L2 norm of the gradient reaching each top-level module (`layer1_0`, `guide1`, ...).
-pub fn gradient_norms<T: Float>(model: &dyn Module<T>, grads: &Gradients<T>) -> BTreeMap<String, f64> {
+pub fn gradient_norms<T: Float>(
+    model: &dyn Module<T>,
+    grads: &Gradients<T>,
+) -> BTreeMap<String, f64> {
     let mut sq: BTreeMap<String, f64> = BTreeMap::new();
     for (name, p) in model.named_parameters() {
         let module = name.split('.').next().unwrap_or(&name).to_string();
-        let s = grads
-            .param(p.id())
-            .map_or(0.0, |g| g.data().iter().map(|v| v.to_f64() * v.to_f64()).sum());
+        let s = grads.param(p.id()).map_or(0.0, |g| {
+            g.data().iter().map(|v| v.to_f64() * v.to_f64()).sum()
+        });
         *sq.entry(module).or_default() += s;
     }
     sq.into_iter().map(|(k, v)| (k, v.sqrt())).collect()

@@ -190,7 +190,10 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
         if let Some(calls) = meta.extra.get("dropout_calls").and_then(|v| v.parse().ok()) {
             model.dropout().set_calls(calls);
         }
-        eprintln!("resumed from {} at epoch {first_epoch}, step {step}", last_path.display());
+        eprintln!(
+            "resumed from {} at epoch {first_epoch}, step {step}",
+            last_path.display()
+        );
     }
     let log_path = cfg.out.join("log.jsonl");
     let mut log = log::JsonlLog::open(&log_path).map_err(io(&log_path))?;
@@ -218,7 +221,11 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
             0 => loader.planned(),
             m => m.min(loader.planned()),
         };
-        let bar = progress(quiet, planned as u64, &format!("epoch {}/{}", epoch + 1, cfg.epochs));
+        let bar = progress(
+            quiet,
+            planned as u64,
+            &format!("epoch {}/{}", epoch + 1, cfg.epochs),
+        );
         let epoch_start = Instant::now();
         let (mut sum, mut n_steps) = (step::LossValues::default(), 0usize);
         let mut pending = Vec::with_capacity(cfg.batch_size);
@@ -293,14 +300,42 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
             if budget.is_some_and(|b| start.elapsed().as_secs_f64() > b) {
                 bar.finish_and_clear();
                 epochs_done = epoch + 1;
-                finish_epoch(cfg, &model, &optimizer, &mut log, &log_path, epoch, step, &mut best, metric, val_set.as_ref(), &sum, n_steps, quiet)?;
+                finish_epoch(
+                    cfg,
+                    &model,
+                    &optimizer,
+                    &mut log,
+                    &log_path,
+                    epoch,
+                    step,
+                    &mut best,
+                    metric,
+                    val_set.as_ref(),
+                    &sum,
+                    n_steps,
+                    quiet,
+                )?;
                 break 'epochs;
             }
         }
         bar.finish_and_clear();
         skipped += loader.skipped().len();
         epochs_done = epoch + 1;
-        finish_epoch(cfg, &model, &optimizer, &mut log, &log_path, epoch, step, &mut best, metric, val_set.as_ref(), &sum, n_steps, quiet)?;
+        finish_epoch(
+            cfg,
+            &model,
+            &optimizer,
+            &mut log,
+            &log_path,
+            epoch,
+            step,
+            &mut best,
+            metric,
+            val_set.as_ref(),
+            &sum,
+            n_steps,
+            quiet,
+        )?;
     }
     Ok(TrainSummary {
         epochs_done,
@@ -356,7 +391,8 @@ fn finish_epoch(
         step,
         ..CheckpointMeta::default()
     };
-    meta.extra.insert("dropout_calls".into(), model.dropout().calls().to_string());
+    meta.extra
+        .insert("dropout_calls".into(), model.dropout().calls().to_string());
     if let Some(b) = best {
         meta.extra.insert("best_metric".into(), b.to_string());
     }
@@ -364,8 +400,18 @@ fn finish_epoch(
         "config".into(),
         serde_json::to_string(cfg).unwrap_or_default(),
     );
-    checkpoint::save(&cfg.out.join(format!("epoch_{}.safetensors", epoch + 1)), model, Some(optimizer), &meta)?;
-    checkpoint::save(&cfg.out.join("last.safetensors"), model, Some(optimizer), &meta)?;
+    checkpoint::save(
+        &cfg.out.join(format!("epoch_{}.safetensors", epoch + 1)),
+        model,
+        Some(optimizer),
+        &meta,
+    )?;
+    checkpoint::save(
+        &cfg.out.join("last.safetensors"),
+        model,
+        Some(optimizer),
+        &meta,
+    )?;
     if improved {
         checkpoint::save(&cfg.out.join("model_best.safetensors"), model, None, &meta)?;
     }
@@ -391,7 +437,9 @@ fn progress(quiet: bool, len: u64, prefix: &str) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}") {
+    if let Ok(style) =
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}")
+    {
         bar.set_style(style);
     }
     bar.set_prefix(prefix.to_string());

@@ -11,7 +11,11 @@ pub enum Transform {
     /// Mirrored along the width.
     Flip,
     /// Cut by (rows, cols) at one corner: 0 top-left, 1 top-right, 2 bottom-left, 3 bottom-right.
-    Crop { corner: u8, rows: usize, cols: usize },
+    Crop {
+        corner: u8,
+        rows: usize,
+        cols: usize,
+    },
 }
 
 impl Transform {
@@ -46,7 +50,11 @@ impl Transform {
 
     /// (prediction, target): the first forward's `feat` cut to match, and the second
     /// forward's `feat` brought back to the original orientation.
-    pub fn align<T: Float>(&self, feat: &Tensor<T>, feat_ss: &Tensor<T>) -> Result<(Tensor<T>, Tensor<T>)> {
+    pub fn align<T: Float>(
+        &self,
+        feat: &Tensor<T>,
+        feat_ss: &Tensor<T>,
+    ) -> Result<(Tensor<T>, Tensor<T>)> {
         match *self {
             Transform::Flip => Ok((feat.clone(), feat_ss.flip(3)?)),
             Transform::Crop { corner, .. } => {
@@ -74,8 +82,15 @@ mod tests {
 
     #[test]
     fn crops_keep_the_named_corner() {
-        let x = Tensor::<f64>::arange(0.0, 24.0, 1.0).unwrap().reshape(&[1, 1, 4, 6]).unwrap();
-        let t = Transform::Crop { corner: 3, rows: 1, cols: 2 };
+        let x = Tensor::<f64>::arange(0.0, 24.0, 1.0)
+            .unwrap()
+            .reshape(&[1, 1, 4, 6])
+            .unwrap();
+        let t = Transform::Crop {
+            corner: 3,
+            rows: 1,
+            cols: 2,
+        };
         let y = t.apply_to_input(&x).unwrap();
         assert_eq!(y.shape(), &[1, 1, 3, 4]);
         assert_eq!(y.data()[0], 8.0); // row 1, col 2
@@ -94,10 +109,16 @@ mod tests {
     #[test]
     fn both_kinds_and_all_corners_are_drawn() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let draws: Vec<Transform> = (0..200).map(|_| Transform::draw(&mut rng, 360, 640)).collect();
+        let draws: Vec<Transform> = (0..200)
+            .map(|_| Transform::draw(&mut rng, 360, 640))
+            .collect();
         assert!(draws.contains(&Transform::Flip));
         for c in 0..4 {
-            assert!(draws.contains(&Transform::Crop { corner: c, rows: 20, cols: 40 }));
+            assert!(draws.contains(&Transform::Crop {
+                corner: c,
+                rows: 20,
+                cols: 40
+            }));
         }
     }
 }

@@ -4,7 +4,9 @@
 
 use autograd::{Float, Tape, Tensor};
 
-use crate::loss::{consistency, entropy, footprint_cross_entropy, surface_normal_rmse, LossWeights};
+use crate::loss::{
+    consistency, entropy, footprint_cross_entropy, surface_normal_rmse, LossWeights,
+};
 use crate::model::{crop_like, FtFoot, Output};
 use crate::train::selfsup::Transform;
 
@@ -54,10 +56,15 @@ impl<T: Float> LossTerms<T> {
 
     /// The name of the first term that is not finite, if any.
     pub fn first_non_finite(&self) -> Option<&'static str> {
-        [("L_ss", &self.ss), ("L_se", &self.se), ("L_ce", &self.ce), ("L_sn", &self.sn)]
-            .into_iter()
-            .find(|(_, t)| t.data().iter().any(|v| !v.is_finite()))
-            .map(|(name, _)| name)
+        [
+            ("L_ss", &self.ss),
+            ("L_se", &self.se),
+            ("L_ce", &self.ce),
+            ("L_sn", &self.sn),
+        ]
+        .into_iter()
+        .find(|(_, t)| t.data().iter().any(|v| !v.is_finite()))
+        .map(|(name, _)| name)
     }
 }
 
