@@ -21,7 +21,7 @@ fn main() -> autograd::Result<()> {
 
     let scale1 = (2.0 / d as f64).sqrt();
     let scale2 = (1.0 / h as f64).sqrt();
-    let mut params = vec![
+    let mut params = [
         (
             ParamId::fresh(),
             Tensor::<f32>::normal(&[d, h], 0.0, scale1, 3),

@@ -148,7 +148,7 @@ impl TrainConfig {
         if self.data.height < 32 || self.data.width < 32 {
             return bad("data.height and data.width must be at least 32");
         }
-        if !(self.optim.lr > 0.0) {
+        if self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
             return bad("optim.lr must be positive");
         }
         Ok(())
@@ -211,7 +211,7 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
     let tape = Tape::<f32>::new();
     let mut skipped = 0;
     let mut epochs_done = first_epoch;
-    let budget = (cfg.time_budget_minutes > 0.0).then(|| cfg.time_budget_minutes * 60.0);
+    let budget = (cfg.time_budget_minutes > 0.0).then_some(cfg.time_budget_minutes * 60.0);
     'epochs: for epoch in first_epoch..cfg.epochs {
         let lr = schedule.lr(cfg.optim.lr, epoch);
         optimizer.set_lr_with(|initial| schedule.lr(initial, epoch));
