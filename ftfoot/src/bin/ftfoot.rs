@@ -98,6 +98,9 @@ struct GenerateArgs {
     /// World side length, metres.
     #[arg(long, default_value_t = 200.0)]
     size: f32,
+    /// ORFD split folder to write (training, validation or testing).
+    #[arg(long, default_value = "training")]
+    split: String,
 }
 
 #[derive(Args)]
@@ -133,6 +136,7 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
         ..base.clone()
     };
     cfg.world.size_m = a.size;
+    cfg.split = a.split.clone();
     let preset = match a.camera {
         CameraArg::Orfd => CameraConfig::orfd_like(640, 360),
         CameraArg::Rellis => CameraConfig::rellis(),

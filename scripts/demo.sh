@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The main job on the built-in procedural world: generate a training world and a held-out
+# validation world (ORFD layout, 320x180), train GFL4 from footprints alone for a bounded time,
+# then score it against the world's ground truth with the footprint and geometry baselines.
+# Usage: bash scripts/demo.sh [OUT_DIR] [TRAIN_MINUTES]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${1:-runs/demo}"
+minutes="${2:-10}"
+cargo build --release -p ftfoot --bin ftfoot
+ftfoot=target/release/ftfoot
+
+if [ ! -d "$out/world/Final_Dataset/training" ]; then
+  $ftfoot generate --seed 1 --layout orfd --platform warthog --frames 400 \
+    --width 320 --height 180 --split training --out "$out/world"
+fi
+if [ ! -d "$out/world/Final_Dataset/validation" ]; then
+  $ftfoot generate --seed 2 --layout orfd --platform warthog --frames 120 \
+    --width 320 --height 180 --split validation --out "$out/world"
+fi
+$ftfoot train --data "$out/world" --height 180 --width 320 --epochs 50 \
+  --time-budget-min "$minutes" --out "$out/train"
+$ftfoot eval --checkpoint "$out/train/model_best.safetensors" --split validation \
+  --out "$out/eval"
