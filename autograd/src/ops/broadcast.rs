@@ -81,7 +81,19 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
     if g_shape == target {
         return g;
     }
+    sum_to_shape(&g, g_shape, target)
+}
+
+/// The summing part of `reduce_to_shape`, reading `g` in place (sum_axes uses it directly).
+/// Sums are split into fixed partial sums, so results do not depend on thread timing.
+pub fn sum_to_shape<T: Float>(g: &[T], g_shape: &[usize], target: &[usize]) -> Vec<T> {
+    if g_shape == target {
+        return g.to_vec();
+    }
     let n_target = numel(target);
+    if n_target == 1 {
+        return vec![parallel_sum(g)];
+    }
     let st = broadcast_strides(target, g_shape);
     let (dims, st) = coalesce(g_shape, &[st, strides(g_shape)]);
     let inner = *dims.last().unwrap();
@@ -92,7 +104,7 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
             let (ot, og) = row_offsets(r, &dims, &st[0], &st[1]);
             let src = &g[og..og + inner];
             if it == 0 {
-                acc[ot] += src.iter().copied().sum::<T>();
+                acc[ot] += lane_sum(src);
             } else {
                 for (j, &v) in src.iter().enumerate() {
                     acc[ot + j * it] += v;
@@ -116,11 +128,50 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
             total.iter_mut().zip(p).for_each(|(t, v)| *t += v);
         }
         total
+    } else if g.len() >= PARALLEL_MIN && it == 0 && rows == n_target {
+        // Row r sums whole into entry r (only the last axis is reduced): parallel over blocks
+        // of output entries.
+        let mut acc = vec![T::ZERO; n_target];
+        let rows_per_task = (CHUNK / inner).max(1);
+        acc.par_chunks_mut(rows_per_task)
+            .enumerate()
+            .for_each(|(t, out)| {
+                for (k, o) in out.iter_mut().enumerate() {
+                    let r = t * rows_per_task + k;
+                    let (_, og) = row_offsets(r, &dims, &st[0], &st[1]);
+                    *o = lane_sum(&g[og..og + inner]);
+                }
+            });
+        acc
     } else {
         let mut acc = vec![T::ZERO; n_target];
         accumulate(&mut acc, 0..rows);
         acc
     }
+}
+
+/// The sum of a slice with 16 independent accumulators, so the compiler can vectorise it
+/// (a single running sum is bound by the latency of one addition per element).
+fn lane_sum<T: Float>(x: &[T]) -> T {
+    const LANES: usize = 16;
+    let mut acc = [T::ZERO; LANES];
+    let mut chunks = x.chunks_exact(LANES);
+    for c in &mut chunks {
+        for i in 0..LANES {
+            acc[i] += c[i];
+        }
+    }
+    let tail: T = chunks.remainder().iter().copied().sum();
+    acc.iter().copied().sum::<T>() + tail
+}
+
+/// The sum of every element: fixed chunks summed in parallel, then their partial sums.
+fn parallel_sum<T: Float>(x: &[T]) -> T {
+    if x.len() < PARALLEL_MIN {
+        return lane_sum(x);
+    }
+    let partials: Vec<T> = x.par_chunks(CHUNK).map(lane_sum).collect();
+    lane_sum(&partials)
 }
 
 #[derive(Clone, Copy)]
@@ -223,5 +274,46 @@ impl<T: Float> Tensor<T> {
         record("broadcast_to", y, &[self], move |g, _| {
             vec![Some(reduce_to_shape(g, &out, &own))]
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sum_to_shape` by brute force: every element added into its broadcast target entry.
+    fn naive(g: &[f64], g_shape: &[usize], target: &[usize]) -> Vec<f64> {
+        let st = broadcast_strides(target, g_shape);
+        let gs = strides(g_shape);
+        let mut out = vec![0.0; numel(target)];
+        for (flat, v) in g.iter().enumerate() {
+            let at: usize = (0..g_shape.len())
+                .map(|a| (flat / gs[a]) % g_shape[a] * st[a])
+                .sum();
+            out[at] += v;
+        }
+        out
+    }
+
+    #[test]
+    fn every_reduction_path_matches_brute_force() {
+        // Small and sequential, full reductions, many short rows, few long rows, and the
+        // parallel partial sums (sizes above PARALLEL_MIN).
+        let cases: [(&[usize], &[usize]); 7] = [
+            (&[3, 4], &[1, 4]),
+            (&[3, 4], &[3, 1]),
+            (&[70001], &[1]),
+            (&[20000, 5], &[20000, 1]),
+            (&[2, 20000, 3], &[1, 20000, 1]),
+            (&[64, 33, 40], &[33, 1]),
+            (&[300, 400], &[1, 400]),
+        ];
+        for (shape, target) in cases {
+            let g: Vec<f64> = (0..numel(shape))
+                .map(|i| ((i * 37) % 101) as f64 - 50.0)
+                .collect();
+            let got = sum_to_shape(&g, shape, target);
+            assert_eq!(got, naive(&g, shape, target), "{shape:?} -> {target:?}");
+        }
     }
 }

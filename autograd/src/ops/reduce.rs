@@ -1,6 +1,6 @@
 //! Reductions: sum and mean over everything or over chosen axes (with keepdim), max over an axis.
 
-use crate::ops::broadcast::{binary_kernel, reduce_to_shape};
+use crate::ops::broadcast::{binary_kernel, sum_to_shape};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::record;
 use crate::{Error, Float, Result, Tensor};
@@ -44,7 +44,7 @@ impl<T: Float> Tensor<T> {
                 .map(|i| self.shape()[i])
                 .collect()
         };
-        let y = reduce_to_shape(self.data().to_vec(), self.shape(), &keep);
+        let y = sum_to_shape(self.data(), self.shape(), &keep);
         let y = Tensor::from_parts(y, out_shape);
         let big = self.shape().to_vec();
         record("sum", y, &[self], move |g, _| {
