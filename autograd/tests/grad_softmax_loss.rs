@@ -10,8 +10,16 @@ use proptest::prelude::*;
 const TOL: f64 = 1e-6;
 const REDUCTIONS: [Reduction; 3] = [Reduction::None, Reduction::Sum, Reduction::Mean];
 
+/// Finite-difference step: at the default 1e-6, rounding noise (~1e-16 |L| / eps) reaches the
+/// 1e-6 tolerance on entries near gradcheck's floor (1e-3 of the largest), which softmax and the
+/// losses produce where terms nearly cancel; 1e-5 balances rounding and truncation error.
+const FD: GradcheckOptions = GradcheckOptions {
+    eps: 1e-5,
+    seed: 0x5eed,
+};
+
 fn check(f: impl Fn(&[Tensor<f64>]) -> autograd::Result<Tensor<f64>>, xs: &[Tensor<f64>]) {
-    let report = gradcheck(f, xs, GradcheckOptions::default()).unwrap();
+    let report = gradcheck(f, xs, FD).unwrap();
     report.check(TOL).unwrap();
 }
 

@@ -1,9 +1,54 @@
 //! Reductions: sum and mean over everything or over chosen axes (with keepdim), max over an axis.
 
 use crate::ops::broadcast::{binary_kernel, sum_to_shape};
+use crate::ops::shape::fill_rows;
 use crate::shape::{normalize_axis, numel};
-use crate::tape::record;
+use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
+
+/// The maximum over the middle axis of `x` viewed as `(outer, n, inner)`, with NaN winning
+/// as in PyTorch; parallel over the outer blocks for large inputs.
+pub fn max_kernel<T: Float>(x: &[T], (outer, n, inner): (usize, usize, usize)) -> Vec<T> {
+    debug_assert_eq!(x.len(), outer * n * inner);
+    let mut out = vec![T::ZERO; outer * inner];
+    fill_rows(&mut out, inner, |o, best| {
+        let block = &x[o * n * inner..(o + 1) * n * inner];
+        if inner == 1 {
+            best[0] = lane_max(block);
+        } else {
+            best.copy_from_slice(&block[..inner]);
+            for row in block.chunks_exact(inner).skip(1) {
+                best.iter_mut()
+                    .zip(row)
+                    .for_each(|(b, &v)| *b = max_nan(*b, v));
+            }
+        }
+    });
+    out
+}
+
+/// `max(a, b)` where a NaN in `b` wins (a NaN in `a` stays, as `b > NaN` is false).
+pub(crate) fn max_nan<T: Float>(a: T, b: T) -> T {
+    if b > a || b.is_nan() {
+        b
+    } else {
+        a
+    }
+}
+
+/// The max of a non-empty slice with 16 independent lanes, so the compiler can vectorise it.
+fn lane_max<T: Float>(x: &[T]) -> T {
+    const LANES: usize = 16;
+    let mut acc = [x[0]; LANES];
+    let mut chunks = x.chunks_exact(LANES);
+    for c in &mut chunks {
+        for i in 0..LANES {
+            acc[i] = max_nan(acc[i], c[i]);
+        }
+    }
+    let lanes = acc.iter().fold(x[0], |m, &v| max_nan(m, v));
+    chunks.remainder().iter().fold(lanes, |m, &v| max_nan(m, v))
+}
 
 /// `g` (of shape `small`, a keepdim shape) repeated to `big`: the backward of a sum.
 fn expand<T: Float>(g: &[T], small: &[usize], big: &[usize]) -> Vec<T> {
@@ -71,27 +116,8 @@ impl<T: Float> Tensor<T> {
                 "cannot take the max of an empty axis",
             ));
         }
-        let outer = numel(&shape[..a]);
-        let inner = numel(&shape[a + 1..]);
-        let x = self.data();
-        let mut values = vec![T::ZERO; outer * inner];
-        let mut argmax = vec![0usize; outer * inner];
-        for o in 0..outer {
-            for i in 0..inner {
-                let base = o * n * inner + i;
-                let (mut best, mut at) = (x[base], 0);
-                for k in 1..n {
-                    let v = x[base + k * inner];
-                    // NaN wins, as in PyTorch.
-                    if v > best || (v.is_nan() && !best.is_nan()) {
-                        best = v;
-                        at = k;
-                    }
-                }
-                values[o * inner + i] = best;
-                argmax[o * inner + i] = at;
-            }
-        }
+        let view = (numel(&shape[..a]), n, numel(&shape[a + 1..]));
+        let values = max_kernel(self.data(), view);
         let mut out_shape = shape.to_vec();
         if keepdim {
             out_shape[a] = 1;
@@ -99,16 +125,62 @@ impl<T: Float> Tensor<T> {
             out_shape.remove(a);
         }
         let y = Tensor::from_parts(values, out_shape);
-        let len = self.numel();
+        if !needs_grad(&[self]) {
+            return Ok(y);
+        }
+        let (x, best) = (self.data_arc().clone(), y.data_arc().clone());
+        let (outer, _, inner) = view;
         record("max", y, &[self], move |g, _| {
-            let mut dx = vec![T::ZERO; len];
+            // The gradient goes to the first element equal to the max (NaN matching NaN).
+            let mut dx = vec![T::ZERO; x.len()];
             for o in 0..outer {
                 for i in 0..inner {
                     let j = o * inner + i;
-                    dx[o * n * inner + argmax[j] * inner + i] = g[j];
+                    let hit = |k: usize| {
+                        let v = x[(o * n + k) * inner + i];
+                        v == best[j] || (v.is_nan() && best[j].is_nan())
+                    };
+                    let k = (0..n).find(|&k| hit(k)).unwrap_or(0);
+                    dx[(o * n + k) * inner + i] = g[j];
                 }
             }
             vec![Some(dx)]
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Tape;
+
+    #[test]
+    fn max_matches_brute_force_on_large_tensors_and_ties_take_the_first() {
+        let x = Tensor::<f32>::uniform(&[300, 7, 50], -1.0, 1.0, 3);
+        for axis in 0..3 {
+            let got = x.max_axis(axis as isize, false).unwrap();
+            let (o, n, i) = (
+                numel(&x.shape()[..axis]),
+                x.shape()[axis],
+                numel(&x.shape()[axis + 1..]),
+            );
+            for (j, g) in got.data().iter().enumerate() {
+                let want = (0..n)
+                    .map(|k| x.data()[((j / i) * n + k) * i + j % i])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                assert_eq!(*g, want, "axis {axis}, entry {j} of {}", o * i);
+            }
+        }
+        let tape = Tape::new();
+        let t = tape.leaf(
+            &Tensor::from_vec(vec![1.0, 3.0, 3.0, f64::NAN, 0.0, f64::NAN], &[2, 3]).unwrap(),
+        );
+        let m = t.max_axis(1, false).unwrap();
+        assert_eq!(m.data()[0], 3.0);
+        assert!(m.data()[1].is_nan());
+        let g = tape
+            .backward(&m.narrow(0, 0, 1).unwrap().sum().unwrap())
+            .unwrap();
+        assert_eq!(g.get(&t).unwrap().data(), &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     }
 }

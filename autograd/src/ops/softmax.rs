@@ -6,6 +6,7 @@
 //! run over the contiguous `inner` lanes, so the last axis (`inner = 1`) and inner axes (NCHW
 //! channels, `inner = H*W`) both stream through memory.
 
+use crate::ops::reduce::max_nan;
 use crate::ops::shape::fill_rows;
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
@@ -78,15 +79,6 @@ fn softmax_lanes<T: Float>(x: &[T], y: &mut [T], inner: usize, log: bool) {
         for yr in y.chunks_exact_mut(inner) {
             yr.iter_mut().zip(&inv).for_each(|(y, &s)| *y *= s);
         }
-    }
-}
-
-/// Maximum that lets a NaN through, so a NaN input gives NaN outputs (as PyTorch).
-fn max_nan<T: Float>(a: T, b: T) -> T {
-    if b > a || b.is_nan() {
-        b
-    } else {
-        a
     }
 }
 
