@@ -105,6 +105,9 @@ pub fn sum_to_shape<T: Float>(g: &[T], g_shape: &[usize], target: &[usize]) -> V
             let src = &g[og..og + inner];
             if it == 0 {
                 acc[ot] += lane_sum(src);
+            } else if it == 1 {
+                let dst = &mut acc[ot..ot + inner];
+                dst.iter_mut().zip(src).for_each(|(a, &v)| *a += v);
             } else {
                 for (j, &v) in src.iter().enumerate() {
                     acc[ot + j * it] += v;
@@ -174,6 +177,17 @@ fn parallel_sum<T: Float>(x: &[T]) -> T {
     lane_sum(&partials)
 }
 
+/// `f(g, t)` over the output shape with `t` broadcast: the product rules of mul and div.
+/// Generic (not a function pointer) so that `f` is inlined into the kernel.
+fn grad_with<T: Float, F: Fn(T, T) -> T + Sync>(
+    g: &[T],
+    out_shape: &[usize],
+    t: &Tensor<T>,
+    f: F,
+) -> Vec<T> {
+    binary_kernel(g, out_shape, t.data(), t.shape(), out_shape, f)
+}
+
 #[derive(Clone, Copy)]
 enum Binary {
     Add,
@@ -191,14 +205,15 @@ impl<T: Float> Tensor<T> {
             Binary::Div => "div",
         };
         let out_shape = broadcast_shapes(op, self.shape(), other.shape())?;
-        let f = match kind {
-            Binary::Add => |a, b| a + b,
-            Binary::Sub => |a, b| a - b,
-            Binary::Mul => |a, b| a * b,
-            Binary::Div => |a: T, b: T| a / b,
+        // One kernel call per arm, so each closure is inlined (a `match` yielding closures
+        // would coerce them to function pointers: one indirect call per element).
+        let (a, sa, b, sb) = (self.data(), self.shape(), other.data(), other.shape());
+        let y = match kind {
+            Binary::Add => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a + b),
+            Binary::Sub => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a - b),
+            Binary::Mul => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a * b),
+            Binary::Div => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a / b),
         };
-        let (a, b) = (self.data(), other.data());
-        let y = binary_kernel(a, self.shape(), b, other.shape(), &out_shape, f);
         let y = Tensor::from_parts(y, out_shape.clone());
         if !needs_grad(&[self, other]) {
             return Ok(y);
@@ -208,9 +223,6 @@ impl<T: Float> Tensor<T> {
         record(op, y, &[self, other], move |g, needs| {
             let sa = a.shape();
             let sb = b.shape();
-            let with = |g: &[T], t: &Tensor<T>, f: fn(T, T) -> T| {
-                binary_kernel(g, &out_shape, t.data(), t.shape(), &out_shape, f)
-            };
             let (ga, gb) = match kind {
                 Binary::Add => (needs[0].then(|| g.clone()), needs[1].then(|| g.clone())),
                 Binary::Sub => (
@@ -218,16 +230,19 @@ impl<T: Float> Tensor<T> {
                     needs[1].then(|| g.iter().map(|v| -*v).collect()),
                 ),
                 Binary::Mul => (
-                    needs[0].then(|| with(&g, &b, |g, b| g * b)),
-                    needs[1].then(|| with(&g, &a, |g, a| g * a)),
+                    needs[0].then(|| grad_with(&g, &out_shape, &b, |g, b| g * b)),
+                    needs[1].then(|| grad_with(&g, &out_shape, &a, |g, a| g * a)),
                 ),
                 Binary::Div => {
                     let gb = needs[1].then(|| {
                         // d(a/b)/db = -y / b, with y = a / b already computed in forward.
-                        let gy = with(&g, &y_saved, |g, y| g * y);
+                        let gy = grad_with(&g, &out_shape, &y_saved, |g, y| g * y);
                         binary_kernel(&gy, &out_shape, b.data(), sb, &out_shape, |gy, b| -gy / b)
                     });
-                    (needs[0].then(|| with(&g, &b, |g, b| g / b)), gb)
+                    (
+                        needs[0].then(|| grad_with(&g, &out_shape, &b, |g, b| g / b)),
+                        gb,
+                    )
                 }
             };
             vec![

@@ -97,6 +97,22 @@ pub fn permute_kernel<T: Float>(src: &[T], shape: &[usize], perm: &[usize]) -> V
     let last = dims.len() - 1;
     let (inner, step) = (dims[last], sts[0][last]);
     let mut out = vec![T::ZERO; src.len()];
+    if step != 1 && last >= 1 && sts[0][last - 1] == 1 {
+        // The source's contiguous axis is the output's second last: a batch of 2-D transposes,
+        // done in tiles so that both sides stay in cache (a plain strided gather touches a new
+        // cache line per element).
+        let (rows, slab) = (dims[last - 1], dims[last - 1] * inner);
+        for (s, out_slab) in out.chunks_mut(slab).enumerate() {
+            let mut rem = s;
+            let mut base = 0;
+            for d in (0..last - 1).rev() {
+                base += (rem % dims[d]) * sts[0][d];
+                rem /= dims[d];
+            }
+            transpose_tiles(&src[base..], out_slab, rows, inner, step);
+        }
+        return out;
+    }
     fill_rows(&mut out, inner, |r, o| {
         let mut rem = r;
         let mut base = 0;
@@ -113,6 +129,34 @@ pub fn permute_kernel<T: Float>(src: &[T], shape: &[usize], perm: &[usize]) -> V
         }
     });
     out
+}
+
+/// `out[i * cols + j] = src[i + j * step]` for a `rows x cols` output, in square tiles, in
+/// parallel over bands of output rows for large slabs.
+fn transpose_tiles<T: Float>(src: &[T], out: &mut [T], rows: usize, cols: usize, step: usize) {
+    const TILE: usize = 32;
+    let band = |b: usize, out: &mut [T]| {
+        let i0 = b * TILE;
+        let band_rows = out.len() / cols;
+        for j0 in (0..cols).step_by(TILE) {
+            for j in j0..(j0 + TILE).min(cols) {
+                let column = &src[i0 + j * step..i0 + j * step + band_rows];
+                for (i, &v) in column.iter().enumerate() {
+                    out[i * cols + j] = v;
+                }
+            }
+        }
+    };
+    if out.len() >= PARALLEL_MIN {
+        out.par_chunks_mut(TILE * cols)
+            .enumerate()
+            .for_each(|(b, o)| band(b, o));
+    } else {
+        for (b, o) in out.chunks_mut(TILE * cols).enumerate() {
+            band(b, o);
+        }
+    }
+    debug_assert_eq!(out.len(), rows * cols);
 }
 
 /// Reverses the middle axis of a tensor viewed as `(outer, n, inner)`.
