@@ -138,11 +138,20 @@ fn transpose_tiles<T: Float>(src: &[T], out: &mut [T], rows: usize, cols: usize,
     let band = |b: usize, out: &mut [T]| {
         let i0 = b * TILE;
         let band_rows = out.len() / cols;
+        // Through a local tile, so that every output row is written as one contiguous run:
+        // writing column by column revisits lines a power-of-two stride apart, which all map
+        // to the same cache set and evict each other.
+        let mut tile = [T::ZERO; TILE * TILE];
         for j0 in (0..cols).step_by(TILE) {
-            for j in j0..(j0 + TILE).min(cols) {
-                let column = &src[i0 + j * step..i0 + j * step + band_rows];
-                for (i, &v) in column.iter().enumerate() {
-                    out[i * cols + j] = v;
+            let width = TILE.min(cols - j0);
+            for jj in 0..width {
+                let at = i0 + (j0 + jj) * step;
+                tile[jj * TILE..jj * TILE + band_rows].copy_from_slice(&src[at..at + band_rows]);
+            }
+            for i in 0..band_rows {
+                let row = &mut out[i * cols + j0..i * cols + j0 + width];
+                for (jj, o) in row.iter_mut().enumerate() {
+                    *o = tile[jj * TILE + i];
                 }
             }
         }
