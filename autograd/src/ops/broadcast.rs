@@ -42,8 +42,31 @@ pub fn binary_kernel<T: Float>(
     let (ia, ib) = (st[0][dims.len() - 1], st[1][dims.len() - 1]);
     let row = |r: usize, o: &mut [T]| {
         let (oa, ob) = row_offsets(r, &dims, &st[0], &st[1]);
-        for (j, o) in o.iter_mut().enumerate() {
-            *o = f(a[oa + j * ia], b[ob + j * ib]);
+        // Unit and zero inner strides get their own loops, which the compiler vectorises.
+        match (ia, ib) {
+            (1, 1) => {
+                let (a, b) = (&a[oa..oa + inner], &b[ob..ob + inner]);
+                for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
+                    *o = f(x, y);
+                }
+            }
+            (1, 0) => {
+                let y = b[ob];
+                for (o, &x) in o.iter_mut().zip(&a[oa..oa + inner]) {
+                    *o = f(x, y);
+                }
+            }
+            (0, 1) => {
+                let x = a[oa];
+                for (o, &y) in o.iter_mut().zip(&b[ob..ob + inner]) {
+                    *o = f(x, y);
+                }
+            }
+            _ => {
+                for (j, o) in o.iter_mut().enumerate() {
+                    *o = f(a[oa + j * ia], b[ob + j * ib]);
+                }
+            }
         }
     };
     let rows_per_task = (CHUNK / inner).max(1);
