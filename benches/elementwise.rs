@@ -1,0 +1,64 @@
+//! Memory-bound kernels on 16 MiB f32 tensors (4 Mi elements, far above L2), on 2 threads:
+//! binary ops (same shape and broadcast), unary ops, reductions, softmax and the copy ops.
+//!
+//! Throughput counts the bytes each op must move at least (inputs read once + output written
+//! once), so criterion's GiB/s compares directly with the machine's ~25 GB/s copy speed.
+//! The ops run untracked, through the public `Tensor` methods, output allocation included.
+
+use autograd::Tensor;
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+
+const ROWS: usize = 4096;
+const COLS: usize = 1024;
+const N: usize = ROWS * COLS;
+const MIB16: u64 = (N * 4) as u64;
+
+fn two_threads() {
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build_global();
+}
+
+type Op = fn(&Tensor<f32>, &Tensor<f32>, &Tensor<f32>) -> Tensor<f32>;
+
+fn elementwise(c: &mut Criterion) {
+    two_threads();
+    let a = Tensor::<f32>::uniform(&[ROWS, COLS], -1.0, 1.0, 1);
+    let b = Tensor::<f32>::uniform(&[ROWS, COLS], 0.5, 1.5, 2);
+    let row = Tensor::<f32>::uniform(&[1, COLS], 0.5, 1.5, 3);
+    let mut group = c.benchmark_group("elementwise_f32_16MiB");
+    group.sample_size(20);
+    group.warm_up_time(std::time::Duration::from_millis(300));
+    group.measurement_time(std::time::Duration::from_secs(2));
+    // (name, bytes moved in units of 16 MiB, op)
+    let cases: [(&str, u64, Op); 12] = [
+        ("add", 3, |a, b, _| a.add(b).unwrap()),
+        ("mul_broadcast_row", 2, |a, _, r| a.mul(r).unwrap()),
+        ("exp", 2, |a, _, _| a.exp().unwrap()),
+        ("relu", 2, |a, _, _| a.relu().unwrap()),
+        ("sum_all", 1, |a, _, _| a.sum().unwrap()),
+        ("sum_last_axis", 1, |a, _, _| {
+            a.sum_axes(&[-1], false).unwrap()
+        }),
+        ("sum_first_axis", 1, |a, _, _| {
+            a.sum_axes(&[0], false).unwrap()
+        }),
+        ("max_last_axis", 1, |a, _, _| a.max_axis(-1, false).unwrap()),
+        ("softmax_last_axis", 2, |a, _, _| a.softmax(-1).unwrap()),
+        ("transpose", 2, |a, _, _| a.transpose(0, 1).unwrap()),
+        ("narrow_cols", 1, |a, _, _| {
+            a.narrow(1, 0, COLS / 2).unwrap()
+        }),
+        ("pad", 2, |a, _, _| {
+            a.pad_constant(&[(1, 1), (1, 1)], 0.0).unwrap()
+        }),
+    ];
+    for (name, units, op) in cases {
+        group.throughput(Throughput::Bytes(units * MIB16));
+        group.bench_function(name, |bench| bench.iter(|| op(&a, &b, &row)));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, elementwise);
+criterion_main!(benches);
