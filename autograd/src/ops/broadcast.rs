@@ -42,8 +42,31 @@ pub fn binary_kernel<T: Float>(
     let (ia, ib) = (st[0][dims.len() - 1], st[1][dims.len() - 1]);
     let row = |r: usize, o: &mut [T]| {
         let (oa, ob) = row_offsets(r, &dims, &st[0], &st[1]);
-        for (j, o) in o.iter_mut().enumerate() {
-            *o = f(a[oa + j * ia], b[ob + j * ib]);
+        // Unit and zero inner strides get their own loops, which the compiler vectorises.
+        match (ia, ib) {
+            (1, 1) => {
+                let (a, b) = (&a[oa..oa + inner], &b[ob..ob + inner]);
+                for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
+                    *o = f(x, y);
+                }
+            }
+            (1, 0) => {
+                let y = b[ob];
+                for (o, &x) in o.iter_mut().zip(&a[oa..oa + inner]) {
+                    *o = f(x, y);
+                }
+            }
+            (0, 1) => {
+                let x = a[oa];
+                for (o, &y) in o.iter_mut().zip(&b[ob..ob + inner]) {
+                    *o = f(x, y);
+                }
+            }
+            _ => {
+                for (j, o) in o.iter_mut().enumerate() {
+                    *o = f(a[oa + j * ia], b[ob + j * ib]);
+                }
+            }
         }
     };
     let rows_per_task = (CHUNK / inner).max(1);
@@ -81,7 +104,19 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
     if g_shape == target {
         return g;
     }
+    sum_to_shape(&g, g_shape, target)
+}
+
+/// The summing part of `reduce_to_shape`, reading `g` in place (sum_axes uses it directly).
+/// Sums are split into fixed partial sums, so results do not depend on thread timing.
+pub fn sum_to_shape<T: Float>(g: &[T], g_shape: &[usize], target: &[usize]) -> Vec<T> {
+    if g_shape == target {
+        return g.to_vec();
+    }
     let n_target = numel(target);
+    if n_target == 1 {
+        return vec![parallel_sum(g)];
+    }
     let st = broadcast_strides(target, g_shape);
     let (dims, st) = coalesce(g_shape, &[st, strides(g_shape)]);
     let inner = *dims.last().unwrap();
@@ -92,7 +127,10 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
             let (ot, og) = row_offsets(r, &dims, &st[0], &st[1]);
             let src = &g[og..og + inner];
             if it == 0 {
-                acc[ot] += src.iter().copied().sum::<T>();
+                acc[ot] += lane_sum(src);
+            } else if it == 1 {
+                let dst = &mut acc[ot..ot + inner];
+                dst.iter_mut().zip(src).for_each(|(a, &v)| *a += v);
             } else {
                 for (j, &v) in src.iter().enumerate() {
                     acc[ot + j * it] += v;
@@ -116,11 +154,61 @@ pub fn reduce_to_shape<T: Float>(g: Vec<T>, g_shape: &[usize], target: &[usize])
             total.iter_mut().zip(p).for_each(|(t, v)| *t += v);
         }
         total
+    } else if g.len() >= PARALLEL_MIN && it == 0 && rows == n_target {
+        // Row r sums whole into entry r (only the last axis is reduced): parallel over blocks
+        // of output entries.
+        let mut acc = vec![T::ZERO; n_target];
+        let rows_per_task = (CHUNK / inner).max(1);
+        acc.par_chunks_mut(rows_per_task)
+            .enumerate()
+            .for_each(|(t, out)| {
+                for (k, o) in out.iter_mut().enumerate() {
+                    let r = t * rows_per_task + k;
+                    let (_, og) = row_offsets(r, &dims, &st[0], &st[1]);
+                    *o = lane_sum(&g[og..og + inner]);
+                }
+            });
+        acc
     } else {
         let mut acc = vec![T::ZERO; n_target];
         accumulate(&mut acc, 0..rows);
         acc
     }
+}
+
+/// The sum of a slice with 16 independent accumulators, so the compiler can vectorise it
+/// (a single running sum is bound by the latency of one addition per element).
+fn lane_sum<T: Float>(x: &[T]) -> T {
+    const LANES: usize = 16;
+    let mut acc = [T::ZERO; LANES];
+    let mut chunks = x.chunks_exact(LANES);
+    for c in &mut chunks {
+        for i in 0..LANES {
+            acc[i] += c[i];
+        }
+    }
+    let tail: T = chunks.remainder().iter().copied().sum();
+    acc.iter().copied().sum::<T>() + tail
+}
+
+/// The sum of every element: fixed chunks summed in parallel, then their partial sums.
+fn parallel_sum<T: Float>(x: &[T]) -> T {
+    if x.len() < PARALLEL_MIN {
+        return lane_sum(x);
+    }
+    let partials: Vec<T> = x.par_chunks(CHUNK).map(lane_sum).collect();
+    lane_sum(&partials)
+}
+
+/// `f(g, t)` over the output shape with `t` broadcast: the product rules of mul and div.
+/// Generic (not a function pointer) so that `f` is inlined into the kernel.
+fn grad_with<T: Float, F: Fn(T, T) -> T + Sync>(
+    g: &[T],
+    out_shape: &[usize],
+    t: &Tensor<T>,
+    f: F,
+) -> Vec<T> {
+    binary_kernel(g, out_shape, t.data(), t.shape(), out_shape, f)
 }
 
 #[derive(Clone, Copy)]
@@ -140,14 +228,15 @@ impl<T: Float> Tensor<T> {
             Binary::Div => "div",
         };
         let out_shape = broadcast_shapes(op, self.shape(), other.shape())?;
-        let f = match kind {
-            Binary::Add => |a, b| a + b,
-            Binary::Sub => |a, b| a - b,
-            Binary::Mul => |a, b| a * b,
-            Binary::Div => |a: T, b: T| a / b,
+        // One kernel call per arm, so each closure is inlined (a `match` yielding closures
+        // would coerce them to function pointers: one indirect call per element).
+        let (a, sa, b, sb) = (self.data(), self.shape(), other.data(), other.shape());
+        let y = match kind {
+            Binary::Add => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a + b),
+            Binary::Sub => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a - b),
+            Binary::Mul => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a * b),
+            Binary::Div => binary_kernel(a, sa, b, sb, &out_shape, |a, b| a / b),
         };
-        let (a, b) = (self.data(), other.data());
-        let y = binary_kernel(a, self.shape(), b, other.shape(), &out_shape, f);
         let y = Tensor::from_parts(y, out_shape.clone());
         if !needs_grad(&[self, other]) {
             return Ok(y);
@@ -157,9 +246,6 @@ impl<T: Float> Tensor<T> {
         record(op, y, &[self, other], move |g, needs| {
             let sa = a.shape();
             let sb = b.shape();
-            let with = |g: &[T], t: &Tensor<T>, f: fn(T, T) -> T| {
-                binary_kernel(g, &out_shape, t.data(), t.shape(), &out_shape, f)
-            };
             let (ga, gb) = match kind {
                 Binary::Add => (needs[0].then(|| g.clone()), needs[1].then(|| g.clone())),
                 Binary::Sub => (
@@ -167,16 +253,19 @@ impl<T: Float> Tensor<T> {
                     needs[1].then(|| g.iter().map(|v| -*v).collect()),
                 ),
                 Binary::Mul => (
-                    needs[0].then(|| with(&g, &b, |g, b| g * b)),
-                    needs[1].then(|| with(&g, &a, |g, a| g * a)),
+                    needs[0].then(|| grad_with(&g, &out_shape, &b, |g, b| g * b)),
+                    needs[1].then(|| grad_with(&g, &out_shape, &a, |g, a| g * a)),
                 ),
                 Binary::Div => {
                     let gb = needs[1].then(|| {
                         // d(a/b)/db = -y / b, with y = a / b already computed in forward.
-                        let gy = with(&g, &y_saved, |g, y| g * y);
+                        let gy = grad_with(&g, &out_shape, &y_saved, |g, y| g * y);
                         binary_kernel(&gy, &out_shape, b.data(), sb, &out_shape, |gy, b| -gy / b)
                     });
-                    (needs[0].then(|| with(&g, &b, |g, b| g / b)), gb)
+                    (
+                        needs[0].then(|| grad_with(&g, &out_shape, &b, |g, b| g / b)),
+                        gb,
+                    )
                 }
             };
             vec![
@@ -223,5 +312,46 @@ impl<T: Float> Tensor<T> {
         record("broadcast_to", y, &[self], move |g, _| {
             vec![Some(reduce_to_shape(g, &out, &own))]
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sum_to_shape` by brute force: every element added into its broadcast target entry.
+    fn naive(g: &[f64], g_shape: &[usize], target: &[usize]) -> Vec<f64> {
+        let st = broadcast_strides(target, g_shape);
+        let gs = strides(g_shape);
+        let mut out = vec![0.0; numel(target)];
+        for (flat, v) in g.iter().enumerate() {
+            let at: usize = (0..g_shape.len())
+                .map(|a| (flat / gs[a]) % g_shape[a] * st[a])
+                .sum();
+            out[at] += v;
+        }
+        out
+    }
+
+    #[test]
+    fn every_reduction_path_matches_brute_force() {
+        // Small and sequential, full reductions, many short rows, few long rows, and the
+        // parallel partial sums (sizes above PARALLEL_MIN).
+        let cases: [(&[usize], &[usize]); 7] = [
+            (&[3, 4], &[1, 4]),
+            (&[3, 4], &[3, 1]),
+            (&[70001], &[1]),
+            (&[20000, 5], &[20000, 1]),
+            (&[2, 20000, 3], &[1, 20000, 1]),
+            (&[64, 33, 40], &[33, 1]),
+            (&[300, 400], &[1, 400]),
+        ];
+        for (shape, target) in cases {
+            let g: Vec<f64> = (0..numel(shape))
+                .map(|i| ((i * 37) % 101) as f64 - 50.0)
+                .collect();
+            let got = sum_to_shape(&g, shape, target);
+            assert_eq!(got, naive(&g, shape, target), "{shape:?} -> {target:?}");
+        }
     }
 }
