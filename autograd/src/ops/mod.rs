@@ -17,6 +17,7 @@ pub mod reduce;
 pub mod resize;
 pub mod shape;
 pub mod softmax;
+pub mod softmax_exp;
 
 use rayon::prelude::*;
 

@@ -13,6 +13,7 @@
 use rayon::prelude::*;
 
 use crate::denormals::FlushDenormals;
+use crate::ops::softmax_exp::exp_shifted_sum;
 use crate::ops::PARALLEL_MIN;
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -110,11 +111,7 @@ fn for_rows<T: Float>(block: &mut [T], n: usize, f: impl Fn(usize, &mut [T]) + S
 /// Softmax of one row in place; returns its log-sum-exp.
 fn softmax_row<T: Float>(row: &mut [T]) -> T {
     let max = row.iter().fold(row[0], |m, &v| m.max(v));
-    let mut sum = T::ZERO;
-    for v in row.iter_mut() {
-        *v = (*v - max).exp();
-        sum += *v;
-    }
+    let sum = exp_shifted_sum(row, max);
     let inv = T::ONE / sum;
     row.iter_mut().for_each(|v| *v *= inv);
     max + sum.ln()
@@ -265,8 +262,7 @@ fn backward<T: Float>(
                     logits(blk, &qt, kb, i0..i1, s);
                     let lse_blk = &lse[b * n + i0..b * n + i1];
                     for_rows(blk, n, |i, row| {
-                        let l = lse_blk[i];
-                        row.iter_mut().for_each(|v| *v = (*v - l).exp());
+                        exp_shifted_sum(row, lse_blk[i]);
                     });
                     blk
                 }
