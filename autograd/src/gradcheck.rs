@@ -29,9 +29,11 @@ impl Default for GradcheckOptions {
 pub struct InputCheck {
     pub input: usize,
     pub max_abs_error: f64,
-    /// `|analytic - numeric| / max(|analytic|, |numeric|, floor)`, with `floor` = 1e-3 of the
-    /// input's largest numeric gradient (and at least 1e-10), so entries that are zero up to
-    /// rounding do not produce meaningless ratios.
+    /// `max(0, |analytic - numeric| - noise) / max(|analytic|, |numeric|, floor)`, with `floor`
+    /// = 1e-3 of the input's largest numeric gradient (and at least 1e-10), so entries that are
+    /// zero up to rounding do not produce meaningless ratios, and `noise` = the rounding error
+    /// of the finite difference itself, `16 eps_f64 sum|out * r| / step`, which no analytic
+    /// gradient can be blamed for.
     pub max_rel_error: f64,
     /// Multi-index of the element with the largest relative error.
     pub worst_index: Vec<usize>,
@@ -90,6 +92,13 @@ pub fn gradcheck(
     } else {
         vec![None; inputs.len()]
     };
+    let magnitude: f64 = out
+        .data()
+        .iter()
+        .zip(r.data())
+        .map(|(a, b)| (a * b).abs())
+        .sum();
+    let noise = 16.0 * f64::EPSILON * magnitude.max(f64::MIN_POSITIVE) / opts.eps;
     let project = |xs: &[Tensor<f64>]| -> Result<f64> {
         let out = f(xs)?;
         Ok(out.data().iter().zip(r.data()).map(|(a, b)| a * b).sum())
@@ -109,12 +118,18 @@ pub fn gradcheck(
         }
         let zeros = vec![0.0; x.numel()];
         let a = analytic[i].as_ref().map_or(&zeros[..], |t| t.data());
-        report.push(compare(i, a, &numeric, x.shape()));
+        report.push(compare(i, a, &numeric, x.shape(), noise));
     }
     Ok(GradcheckReport { inputs: report })
 }
 
-fn compare(input: usize, analytic: &[f64], numeric: &[f64], shape: &[usize]) -> InputCheck {
+fn compare(
+    input: usize,
+    analytic: &[f64],
+    numeric: &[f64],
+    shape: &[usize],
+    noise: f64,
+) -> InputCheck {
     let scale = numeric.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let floor = (1e-3 * scale).max(1e-10);
     let mut check = InputCheck {
@@ -128,7 +143,7 @@ fn compare(input: usize, analytic: &[f64], numeric: &[f64], shape: &[usize]) -> 
     let st = strides(shape);
     for (j, (&a, &n)) in analytic.iter().zip(numeric).enumerate() {
         let abs = (a - n).abs();
-        let rel = abs / a.abs().max(n.abs()).max(floor);
+        let rel = (abs - noise).max(0.0) / a.abs().max(n.abs()).max(floor);
         check.max_abs_error = check.max_abs_error.max(abs);
         if rel > check.max_rel_error || rel.is_nan() {
             check.max_rel_error = rel;
