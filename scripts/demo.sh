@@ -7,15 +7,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-runs/demo}"
 minutes="${2:-10}"
-cargo build --release -p ftfoot --bin ftfoot
-ftfoot=target/release/ftfoot
+profile="${PROFILE:-release}"   # PROFILE=test reuses the test build's artifacts
+frames="${FRAMES:-400}"
+cargo build --profile "$profile" -p ftfoot --bin ftfoot
+dir=$([ "$profile" = release ] && echo release || echo debug)
+ftfoot="target/$dir/ftfoot"
 
 if [ ! -d "$out/world/Final_Dataset/training" ]; then
-  $ftfoot generate --seed 1 --layout orfd --platform warthog --frames 400 \
+  $ftfoot generate --seed 1 --layout orfd --platform warthog --frames "$frames" \
     --width 320 --height 180 --split training --out "$out/world"
 fi
 if [ ! -d "$out/world/Final_Dataset/validation" ]; then
-  $ftfoot generate --seed 2 --layout orfd --platform warthog --frames 120 \
+  $ftfoot generate --seed 2 --layout orfd --platform warthog --frames $((frames / 3)) \
     --width 320 --height 180 --split validation --out "$out/world"
 fi
 $ftfoot train --data "$out/world" --height 180 --width 320 --epochs 50 \
