@@ -4,6 +4,7 @@
 //!   Q = K = V = F, C = 64, n = 32x32 and 64x64, gradients for F and alpha, F ~ N(0,1) C^-1/4;
 //! - the denormal hazard: the same op with unscaled N(0,1) features (logits of std 8, a nearly
 //!   one-hot softmax) must run as fast as with scaled ones.
+//!
 //! Before the timings, the peak heap bytes of one forward+backward are printed (counting
 //! allocator), next to what PyTorch needs (benches/compare/dynamic_ops.py).
 //!
