@@ -212,7 +212,8 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
     let mut skipped = 0;
     let mut epochs_done = first_epoch;
     let budget = (cfg.time_budget_minutes > 0.0).then_some(cfg.time_budget_minutes * 60.0);
-    'epochs: for epoch in first_epoch..cfg.epochs {
+    let mut out_of_time = false;
+    for epoch in first_epoch..cfg.epochs {
         let lr = schedule.lr(cfg.optim.lr, epoch);
         optimizer.set_lr_with(|initial| schedule.lr(initial, epoch));
         model.train();
@@ -298,29 +299,14 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
             }
             log.write(&record).map_err(io(&log_path))?;
             if budget.is_some_and(|b| start.elapsed().as_secs_f64() > b) {
-                bar.finish_and_clear();
-                epochs_done = epoch + 1;
-                finish_epoch(
-                    cfg,
-                    &model,
-                    &optimizer,
-                    &mut log,
-                    &log_path,
-                    epoch,
-                    step,
-                    &mut best,
-                    metric,
-                    val_set.as_ref(),
-                    &sum,
-                    n_steps,
-                    quiet,
-                )?;
-                break 'epochs;
+                out_of_time = true;
+                break;
             }
         }
         bar.finish_and_clear();
         skipped += loader.skipped().len();
         epochs_done = epoch + 1;
+        let epoch_sums = EpochSums { sum, n_steps };
         finish_epoch(
             cfg,
             &model,
@@ -332,10 +318,12 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
             &mut best,
             metric,
             val_set.as_ref(),
-            &sum,
-            n_steps,
+            &epoch_sums,
             quiet,
         )?;
+        if out_of_time {
+            break;
+        }
     }
     Ok(TrainSummary {
         epochs_done,
@@ -345,6 +333,12 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary, TrainError>
         seconds: start.elapsed().as_secs_f64(),
         skipped_frames: skipped,
     })
+}
+
+/// The summed losses of an epoch's steps.
+struct EpochSums {
+    sum: step::LossValues,
+    n_steps: usize,
 }
 
 /// Validation, the epoch's log line and its checkpoints (epoch, last, and best).
@@ -360,10 +354,10 @@ fn finish_epoch(
     best: &mut Option<f64>,
     metric: &'static str,
     val_set: Option<&Source>,
-    sum: &step::LossValues,
-    n_steps: usize,
+    sums: &EpochSums,
     quiet: bool,
 ) -> Result<(), TrainError> {
+    let (sum, n_steps) = (&sums.sum, sums.n_steps);
     let mean = |v: f64| v / n_steps.max(1) as f64;
     let value = match val_set {
         Some(v) if metric == "iou" => {

@@ -1,0 +1,119 @@
+//! A short training run on a tiny procedural world: step and epoch logs, checkpoints, exact
+//! reproducibility from the seed, and a resume that continues where the run stopped.
+
+use std::path::{Path, PathBuf};
+
+use ftfoot::train::source::DataConfig;
+use ftfoot::train::{train, TrainConfig};
+use ftfoot::world::{generate, CameraConfig, GenerateConfig, Layout, LidarConfig, WorldConfig};
+
+fn world(root: &Path) {
+    for (split, seed, frames) in [("training", 5, 24), ("validation", 6, 8)] {
+        let mut cfg = GenerateConfig::for_layout(Layout::Orfd);
+        cfg.seed = seed;
+        cfg.frames = frames;
+        cfg.split = split.into();
+        cfg.world = WorldConfig {
+            size_m: 60.0,
+            cell_m: 0.1,
+        };
+        cfg.lidar = LidarConfig {
+            beams: 32,
+            columns: 256,
+            ..LidarConfig::default()
+        };
+        cfg.rig.camera = CameraConfig {
+            mount_height: cfg.rig.camera.mount_height,
+            ..CameraConfig::orfd_like(160, 90)
+        };
+        generate(&cfg, root, &|_| {}).unwrap();
+    }
+}
+
+fn config(root: &Path, out: PathBuf) -> TrainConfig {
+    TrainConfig {
+        data: DataConfig {
+            root: root.to_path_buf(),
+            height: 48,
+            width: 80,
+            ..DataConfig::default()
+        },
+        epochs: 2,
+        max_steps_per_epoch: 2,
+        out,
+        log_gradient_norms: true,
+        ..TrainConfig::default()
+    }
+}
+
+fn step_losses(out: &Path) -> Vec<String> {
+    std::fs::read_to_string(out.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains("\"kind\":\"step\""))
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["loss"].to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn a_short_run_logs_checkpoints_reproduces_and_resumes() {
+    let base = std::env::temp_dir().join(format!("ftfoot-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let root = base.join("world");
+    world(&root);
+
+    let a = config(&root, base.join("a"));
+    let summary = train(&a, true).unwrap();
+    assert_eq!((summary.epochs_done, summary.steps), (2, 4));
+    assert_eq!(summary.metric, "iou");
+    let iou = summary.best_metric.unwrap();
+    assert!((0.0..=1.0).contains(&iou));
+    for f in [
+        "config.toml",
+        "last.safetensors",
+        "epoch_1.safetensors",
+        "epoch_2.safetensors",
+        "model_best.safetensors",
+    ] {
+        assert!(a.out.join(f).exists(), "{f} missing");
+    }
+    let log = std::fs::read_to_string(a.out.join("log.jsonl")).unwrap();
+    assert_eq!(
+        log.lines()
+            .filter(|l| l.contains("\"kind\":\"epoch\""))
+            .count(),
+        2
+    );
+    assert!(log.contains("grad_norms") && log.contains("guide1"));
+
+    // Same seed and data: the same loss curve.
+    let b = config(&root, base.join("b"));
+    train(&b, true).unwrap();
+    assert_eq!(step_losses(&a.out), step_losses(&b.out));
+
+    // Resuming run b for one more epoch equals running three epochs at once.
+    let resumed = TrainConfig {
+        epochs: 3,
+        resume: true,
+        ..b.clone()
+    };
+    let r = train(&resumed, true).unwrap();
+    assert_eq!((r.epochs_done, r.steps), (3, 6));
+    let straight = TrainConfig {
+        epochs: 3,
+        ..config(&root, base.join("c"))
+    };
+    train(&straight, true).unwrap();
+    assert_eq!(step_losses(&b.out), step_losses(&straight.out));
+
+    // A config that cannot work is refused before anything runs.
+    let bad = TrainConfig {
+        batch_size: 0,
+        ..config(&root, base.join("d"))
+    };
+    assert!(train(&bad, true).is_err());
+    std::fs::remove_dir_all(&base).unwrap();
+}
