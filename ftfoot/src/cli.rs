@@ -211,6 +211,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<(), String> {
         ("model", report.scores),
         ("baseline: footprint", report.baselines.footprint),
         ("baseline: geometry", report.baselines.geometry),
+        ("all traversable", report.baselines.all_traversable),
     ] {
         println!(
             "{name:<22} {:>8.4} {:>9.4} {:>8.4} {:>8.4} {:>8.4}",

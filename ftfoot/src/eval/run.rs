@@ -40,6 +40,9 @@ impl Default for EvalConfig {
 pub struct Baselines {
     pub footprint: FreespaceScores,
     pub geometry: FreespaceScores,
+    /// Every pixel called traversable: its IoU is the share of traversable pixels, the floor a
+    /// model must clear to show it tells ground from obstacles.
+    pub all_traversable: FreespaceScores,
 }
 
 #[derive(Clone, Debug)]
@@ -76,7 +79,11 @@ pub fn evaluate(
     let _no_grad = tape.no_grad();
     let mut confusion = Confusion::default();
     let mut sweep = ThresholdSweep::new(cfg.sweep_steps);
-    let (mut foot, mut geo) = (Confusion::default(), Confusion::default());
+    let (mut foot, mut geo, mut all) = (
+        Confusion::default(),
+        Confusion::default(),
+        Confusion::default(),
+    );
     let mut times = Vec::new();
     let bar = if quiet {
         ProgressBar::hidden()
@@ -117,6 +124,7 @@ pub fn evaluate(
                 truth.width,
             ),
         );
+        all.add(&truth_px, &vec![true; truth_px.len()]);
         frames += 1;
     }
     bar.finish_and_clear();
@@ -133,6 +141,7 @@ pub fn evaluate(
         baselines: Baselines {
             footprint: foot.scores(),
             geometry: geo.scores(),
+            all_traversable: all.scores(),
         },
         median_forward_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
     })
