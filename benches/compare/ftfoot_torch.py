@@ -1,6 +1,7 @@
 """The FtFoot network (GFL4, and the GUIDE4 / STANDARD4 ablations) in PyTorch, written for the
 speed comparison from the description in shared/reference/ftfoot-reference.md sections 2-3,
-with the state-dict names and shapes of shared/reference/state-dicts/ (checked on every run).
+with the state-dict names and shapes of shared/reference/state-dicts/ (their copies in
+layers/tests/fixtures/state-dicts/; checked on every run).
 
 The building blocks (Basic2d, Basic2dTrans, BasicBlock, the unfold-multiply-sum local conv
 inside GFL, Standard, RandomWalk) are those of layers/tests/fixtures/make_fixtures.py, imported
