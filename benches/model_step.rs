@@ -18,6 +18,9 @@ use layers::Module;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(4 << 30);
+
 struct Args {
     height: usize,
     width: usize,
@@ -49,6 +52,7 @@ fn parse_args() -> Args {
                     other => panic!("unknown variant {other}"),
                 }
             }
+            "--no-recycle" => ALLOC.set_limit(0),
             "--seconds" => args.seconds = it.next().expect("--seconds").parse().expect("secs"),
             _ => {} // cargo bench passes --bench
         }

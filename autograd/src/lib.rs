@@ -9,6 +9,7 @@
 //! assert_eq!(grads.get(&x).unwrap().data(), &[2.0, 4.0, 6.0]);
 //! ```
 
+pub mod alloc;
 pub mod denormals;
 pub mod error;
 pub mod float;
@@ -20,6 +21,7 @@ pub mod simd_state;
 pub mod tape;
 pub mod tensor;
 
+pub use alloc::RecyclingAlloc;
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};

@@ -1,0 +1,266 @@
+//! A global allocator that keeps large blocks for reuse instead of returning them to the OS.
+//!
+//! Why: a training step allocates the same large tensors every step. glibc hands blocks of
+//! 32 MiB and more (and many smaller ones) back to the kernel on free, so every step pays a page
+//! fault per 4 KiB page again; on the project's VMs that costs about 0.45 ms per MiB, four times
+//! the cost of writing the memory. Keeping freed blocks of at least 256 KiB in a bounded cache
+//! and handing them out again for requests of the same (rounded) size removes that cost.
+//!
+//! Libraries cannot choose the allocator; binaries opt in:
+//! ```ignore
+//! #[global_allocator]
+//! static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(4 << 30);
+//! ```
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Requests smaller than this go straight to the system allocator.
+const MIN_CACHED: usize = 256 << 10;
+/// Large sizes are rounded up to a multiple of this, so near-equal requests share blocks.
+const GRANULE: usize = 64 << 10;
+/// Most blocks the cache holds at once (a fixed table: the allocator cannot allocate).
+const SLOTS: usize = 512;
+
+#[derive(Clone, Copy)]
+struct Slot {
+    ptr: usize,
+    size: usize,
+    align: usize,
+    /// When the block was cached (a counter): the oldest is evicted first.
+    stamp: u64,
+}
+
+const EMPTY: Slot = Slot {
+    ptr: 0,
+    size: 0,
+    align: 0,
+    stamp: 0,
+};
+
+struct Cache {
+    slots: [Slot; SLOTS],
+    bytes: usize,
+    clock: u64,
+}
+
+/// The system allocator with a cache of freed large blocks of at most `limit` bytes in all.
+pub struct RecyclingAlloc {
+    limit: AtomicUsize,
+    cache: Mutex<Cache>,
+}
+
+impl RecyclingAlloc {
+    pub const fn new(limit: usize) -> Self {
+        RecyclingAlloc {
+            limit: AtomicUsize::new(limit),
+            cache: Mutex::new(Cache {
+                slots: [EMPTY; SLOTS],
+                bytes: 0,
+                clock: 0,
+            }),
+        }
+    }
+
+    /// Changes the cache's bound (0 turns caching off); blocks above it are freed as they
+    /// come back.
+    pub fn set_limit(&self, bytes: usize) {
+        self.limit.store(bytes, Ordering::Relaxed);
+    }
+
+    /// Bytes currently held for reuse.
+    pub fn cached_bytes(&self) -> usize {
+        self.lock().bytes
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Cache> {
+        // A panic cannot happen while the lock is held; recover rather than abort if it did.
+        self.cache.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The layout actually requested from the system for a large `layout`.
+    fn rounded(layout: Layout) -> Layout {
+        let size = layout.size().div_ceil(GRANULE) * GRANULE;
+        // Cannot fail: the size only grew to a multiple of 64 KiB, the alignment is unchanged.
+        Layout::from_size_align(size, layout.align()).unwrap_or(layout)
+    }
+
+    /// A cached block of exactly this rounded layout, removed from the cache.
+    fn take(&self, layout: Layout) -> Option<*mut u8> {
+        let mut c = self.lock();
+        let i = c
+            .slots
+            .iter()
+            .position(|s| s.ptr != 0 && s.size == layout.size() && s.align == layout.align())?;
+        let slot = std::mem::replace(&mut c.slots[i], EMPTY);
+        c.bytes -= slot.size;
+        Some(slot.ptr as *mut u8)
+    }
+
+    /// Caches a block of this rounded layout, evicting the oldest blocks if needed; fills
+    /// `out` with the blocks the caller must give back to the system (evicted ones, or this
+    /// one when it cannot be kept) and returns how many.
+    fn put(&self, ptr: *mut u8, layout: Layout, out: &mut [Slot; 8]) -> usize {
+        let limit = self.limit.load(Ordering::Relaxed);
+        if layout.size() > limit {
+            out[0] = slot_of(ptr, layout, 0);
+            return 1;
+        }
+        let mut n = 0;
+        let mut c = self.lock();
+        while n < out.len() - 1 {
+            let free = c.slots.iter().position(|s| s.ptr == 0);
+            if let (Some(free), true) = (free, c.bytes + layout.size() <= limit) {
+                c.clock += 1;
+                c.slots[free] = slot_of(ptr, layout, c.clock);
+                c.bytes += layout.size();
+                return n;
+            }
+            let Some(oldest) = (0..SLOTS)
+                .filter(|&i| c.slots[i].ptr != 0)
+                .min_by_key(|&i| c.slots[i].stamp)
+            else {
+                break;
+            };
+            out[n] = std::mem::replace(&mut c.slots[oldest], EMPTY);
+            c.bytes -= out[n].size;
+            n += 1;
+        }
+        out[n] = slot_of(ptr, layout, 0);
+        n + 1
+    }
+}
+
+fn slot_of(ptr: *mut u8, layout: Layout, stamp: u64) -> Slot {
+    Slot {
+        ptr: ptr as usize,
+        size: layout.size(),
+        align: layout.align(),
+        stamp,
+    }
+}
+
+// SAFETY: every block handed out comes from `System` with the rounded layout that `dealloc`
+// recomputes from the caller's layout, and a cached block is owned by the cache alone until it
+// is handed out again.
+unsafe impl GlobalAlloc for RecyclingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if layout.size() < MIN_CACHED {
+            return System.alloc(layout);
+        }
+        let layout = Self::rounded(layout);
+        self.take(layout).unwrap_or_else(|| System.alloc(layout))
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if layout.size() < MIN_CACHED {
+            return System.alloc_zeroed(layout);
+        }
+        let rounded = Self::rounded(layout);
+        match self.take(rounded) {
+            Some(ptr) => {
+                // Writing zeros over reused memory is cheaper than faulting in fresh pages.
+                std::ptr::write_bytes(ptr, 0, layout.size());
+                ptr
+            }
+            None => System.alloc_zeroed(rounded),
+        }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if layout.size() < MIN_CACHED {
+            return System.dealloc(ptr, layout);
+        }
+        let layout = Self::rounded(layout);
+        let mut evicted = [EMPTY; 8];
+        let n = self.put(ptr, layout, &mut evicted);
+        for s in &evicted[..n] {
+            // SAFETY: each evicted block was allocated from `System` with this layout.
+            System.dealloc(
+                s.ptr as *mut u8,
+                Layout::from_size_align_unchecked(s.size, s.align),
+            );
+        }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if layout.size() < MIN_CACHED && new_size < MIN_CACHED {
+            return System.realloc(ptr, layout, new_size);
+        }
+        let new_layout = Layout::from_size_align_unchecked(new_size, layout.align());
+        if layout.size() >= MIN_CACHED
+            && new_size >= MIN_CACHED
+            && Self::rounded(layout).size() == Self::rounded(new_layout).size()
+        {
+            return ptr; // the block already has room
+        }
+        let new = self.alloc(new_layout);
+        if !new.is_null() {
+            std::ptr::copy_nonoverlapping(ptr, new, layout.size().min(new_size));
+            self.dealloc(ptr, layout);
+        }
+        new
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_freed_large_block_is_handed_out_again_and_small_ones_are_not_cached() {
+        let a = RecyclingAlloc::new(64 << 20);
+        let big = Layout::from_size_align(3 << 20, 64).unwrap();
+        unsafe {
+            let p = a.alloc(big);
+            p.write(7);
+            a.dealloc(p, big);
+            assert_eq!(a.cached_bytes(), 3 << 20);
+            let q = a.alloc_zeroed(big);
+            assert_eq!(q, p, "the same block comes back");
+            assert_eq!(*q, 0, "alloc_zeroed zeroes a reused block");
+            assert_eq!(a.cached_bytes(), 0);
+            a.dealloc(q, big);
+            let small = Layout::from_size_align(1024, 8).unwrap();
+            let s = a.alloc(small);
+            a.dealloc(s, small);
+            assert_eq!(a.cached_bytes(), 3 << 20, "small blocks bypass the cache");
+        }
+    }
+
+    #[test]
+    fn the_cache_stays_within_its_limit_by_evicting_the_oldest() {
+        let a = RecyclingAlloc::new(8 << 20);
+        let l = Layout::from_size_align(3 << 20, 8).unwrap();
+        unsafe {
+            let ps: Vec<*mut u8> = (0..4).map(|_| a.alloc(l)).collect();
+            for &p in &ps {
+                a.dealloc(p, l);
+            }
+            // 4 x 3 MiB freed into an 8 MiB cache: the two newest stay.
+            assert_eq!(a.cached_bytes(), 6 << 20);
+            let q = a.alloc(l);
+            assert!(q == ps[2] || q == ps[3], "an old block was kept");
+            a.dealloc(q, l);
+        }
+    }
+
+    #[test]
+    fn realloc_keeps_the_contents_across_the_small_large_boundary() {
+        let a = RecyclingAlloc::new(64 << 20);
+        let l = Layout::from_size_align(1000, 8).unwrap();
+        unsafe {
+            let p = a.alloc(l);
+            for i in 0..1000 {
+                p.add(i).write(i as u8);
+            }
+            let q = a.realloc(p, l, 1 << 20);
+            let l2 = Layout::from_size_align(1 << 20, 8).unwrap();
+            assert!((0..1000).all(|i| *q.add(i) == i as u8));
+            let r = a.realloc(q, l2, 1000);
+            assert!((0..1000).all(|i| *r.add(i) == i as u8));
+            a.dealloc(r, l);
+        }
+    }
+}
