@@ -3,7 +3,9 @@
 
 use rayon::prelude::*;
 
-use crate::ops::{CHUNK, PARALLEL_MIN};
+use std::mem::MaybeUninit;
+
+use crate::ops::{filled, CHUNK, PARALLEL_MIN};
 use crate::shape::{broadcast_shapes, broadcast_strides, coalesce, numel, strides};
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -18,60 +20,58 @@ pub fn binary_kernel<T: Float>(
     f: impl Fn(T, T) -> T + Sync,
 ) -> Vec<T> {
     let n = numel(out_shape);
-    let mut out = vec![T::ZERO; n];
     if a_shape == out_shape && b_shape == out_shape {
-        if n >= PARALLEL_MIN {
-            out.par_chunks_mut(CHUNK)
-                .zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)))
-                .for_each(|(o, (a, b))| {
-                    for i in 0..o.len() {
-                        o[i] = f(a[i], b[i]);
-                    }
-                });
-        } else {
-            for i in 0..n {
-                out[i] = f(a[i], b[i]);
-            }
-        }
-        return out;
+        // SAFETY: the zip writes each element of the chunk (a and b are as long as out).
+        return unsafe {
+            filled(n, |off, o| {
+                let (a, b) = (&a[off..off + o.len()], &b[off..off + o.len()]);
+                for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
+                    o.write(f(x, y));
+                }
+            })
+        };
     }
     let sa = broadcast_strides(a_shape, out_shape);
     let sb = broadcast_strides(b_shape, out_shape);
     let (dims, st) = coalesce(out_shape, &[sa, sb, strides(out_shape)]);
     let inner = *dims.last().unwrap();
     let (ia, ib) = (st[0][dims.len() - 1], st[1][dims.len() - 1]);
-    let row = |r: usize, o: &mut [T]| {
+    // Writes output row `r` (all of its `inner` elements).
+    let row = |r: usize, o: &mut [MaybeUninit<T>]| {
         let (oa, ob) = row_offsets(r, &dims, &st[0], &st[1]);
         // Unit and zero inner strides get their own loops, which the compiler vectorises.
         match (ia, ib) {
             (1, 1) => {
                 let (a, b) = (&a[oa..oa + inner], &b[ob..ob + inner]);
                 for ((o, &x), &y) in o.iter_mut().zip(a).zip(b) {
-                    *o = f(x, y);
+                    o.write(f(x, y));
                 }
             }
             (1, 0) => {
                 let y = b[ob];
                 for (o, &x) in o.iter_mut().zip(&a[oa..oa + inner]) {
-                    *o = f(x, y);
+                    o.write(f(x, y));
                 }
             }
             (0, 1) => {
                 let x = a[oa];
                 for (o, &y) in o.iter_mut().zip(&b[ob..ob + inner]) {
-                    *o = f(x, y);
+                    o.write(f(x, y));
                 }
             }
             _ => {
                 for (j, o) in o.iter_mut().enumerate() {
-                    *o = f(a[oa + j * ia], b[ob + j * ib]);
+                    o.write(f(a[oa + j * ia], b[ob + j * ib]));
                 }
             }
         }
     };
+    let mut out = Vec::with_capacity(n);
+    let spare = &mut out.spare_capacity_mut()[..n];
     let rows_per_task = (CHUNK / inner).max(1);
     if n >= PARALLEL_MIN {
-        out.par_chunks_mut(inner * rows_per_task)
+        spare
+            .par_chunks_mut(inner * rows_per_task)
             .enumerate()
             .for_each(|(t, block)| {
                 for (k, o) in block.chunks_mut(inner).enumerate() {
@@ -79,10 +79,12 @@ pub fn binary_kernel<T: Float>(
                 }
             });
     } else {
-        for (r, o) in out.chunks_mut(inner).enumerate() {
+        for (r, o) in spare.chunks_mut(inner).enumerate() {
             row(r, o);
         }
     }
+    // SAFETY: the rows of `inner` elements cover `[0, n)` and `row` writes each of them.
+    unsafe { out.set_len(n) };
     out
 }
 

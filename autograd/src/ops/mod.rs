@@ -26,20 +26,45 @@ pub(crate) const PARALLEL_MIN: usize = 1 << 15;
 /// Elements per parallel work item: large enough to amortise scheduling, small enough to balance.
 pub(crate) const CHUNK: usize = 1 << 14;
 
+/// A buffer of `len` elements written once by `fill(offset, chunk)`, chunk by chunk (in
+/// parallel for large buffers), without first zeroing it: for outputs that every kernel
+/// overwrites whole, this saves a pass over memory.
+///
+/// # Safety
+/// `fill` must write every element of the chunk it is given.
+pub(crate) unsafe fn filled<U: Copy + Send + Sync>(
+    len: usize,
+    fill: impl Fn(usize, &mut [std::mem::MaybeUninit<U>]) + Sync,
+) -> Vec<U> {
+    let mut out = Vec::with_capacity(len);
+    let spare = &mut out.spare_capacity_mut()[..len];
+    if len >= PARALLEL_MIN {
+        spare
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(i, c)| fill(i * CHUNK, c));
+    } else {
+        fill(0, spare);
+    }
+    // SAFETY: the chunks cover `[0, len)` and the caller's `fill` wrote each of their elements.
+    unsafe { out.set_len(len) };
+    out
+}
+
 /// `f` applied to every element, in parallel for large inputs.
-pub(crate) fn map<T: Copy + Send + Sync, U: Copy + Send + Sync + Default>(
+pub(crate) fn map<T: Copy + Send + Sync, U: Copy + Send + Sync>(
     x: &[T],
     f: impl Fn(T) -> U + Sync,
 ) -> Vec<U> {
-    let mut out = vec![U::default(); x.len()];
-    if x.len() >= PARALLEL_MIN {
-        out.par_chunks_mut(CHUNK)
-            .zip(x.par_chunks(CHUNK))
-            .for_each(|(o, x)| o.iter_mut().zip(x).for_each(|(o, &x)| *o = f(x)));
-    } else {
-        out.iter_mut().zip(x).for_each(|(o, &x)| *o = f(x));
+    // SAFETY: the zip writes each element of the chunk (`x` is as long as the output).
+    unsafe {
+        filled(x.len(), |off, out| {
+            let x = &x[off..off + out.len()];
+            out.iter_mut().zip(x).for_each(|(o, &x)| {
+                o.write(f(x));
+            });
+        })
     }
-    out
 }
 
 /// `y[i] = f(y[i], a[i], b[i])` in place, in parallel for large inputs (used by backward rules
