@@ -58,16 +58,28 @@ pub fn im2col<T: Float>(col: &mut [T], x: &[T], g: &ConvGeometry, (r0, r1): (usi
                         continue;
                     }
                     let first = lo * sw + kj * dw - pw;
-                    if sw == 1 {
-                        seg[lo..hi].copy_from_slice(&src[first..first + hi - lo]);
-                    } else {
-                        for (o, i) in seg[lo..hi].iter_mut().zip((first..).step_by(sw)) {
-                            *o = src[i];
+                    match sw {
+                        1 => seg[lo..hi].copy_from_slice(&src[first..first + hi - lo]),
+                        // A constant stride lets the compiler vectorise the gather.
+                        2 => gather_strided::<T, 2>(&mut seg[lo..hi], &src[first..]),
+                        _ => {
+                            for (o, i) in seg[lo..hi].iter_mut().zip((first..).step_by(sw)) {
+                                *o = src[i];
+                            }
                         }
                     }
                 }
             }
         }
+    }
+}
+
+/// `dst[j] = src[j * S]`.
+#[inline]
+fn gather_strided<T: Float, const S: usize>(dst: &mut [T], src: &[T]) {
+    let src = &src[..(dst.len() - 1) * S + 1];
+    for (j, o) in dst.iter_mut().enumerate() {
+        *o = src[j * S];
     }
 }
 

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
 use super::im2col::{col2im, im2col};
+use super::pointwise;
 use crate::Float;
 
 /// Bands per image aimed at: enough to balance two phases over the threads.
@@ -79,6 +80,9 @@ fn gather_rows<'a, T: Float>(
 /// `y = conv(x, w) (+ bias)` for the geometry `g`.
 pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeometry) -> Vec<T> {
     debug_assert_eq!((x.len(), w.len()), (g.x_len(), g.w_len()));
+    if pointwise::is_pointwise(g) {
+        return pointwise::forward(x, w, bias, g);
+    }
     let mut y = vec![T::ZERO; g.y_len()];
     let wo = g.out_hw.1;
     let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
@@ -127,6 +131,9 @@ pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeom
 /// `dx = conv^T(dy, w)`: the input gradient of `conv_forward`, also the transposed-conv forward.
 pub fn conv_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> {
     debug_assert_eq!((dy.len(), w.len()), (g.y_len(), g.w_len()));
+    if pointwise::is_pointwise(g) {
+        return pointwise::input_grad(dy, w, g);
+    }
     let mut dx = vec![T::ZERO; g.x_len()];
     let (wi, wo) = (g.in_hw.1, g.out_hw.1);
     let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
@@ -189,6 +196,9 @@ pub fn conv_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> 
 /// `dW = sum over the batch of dy * col(x)^T`: the weight gradient of `conv_forward`.
 pub fn conv_weight_grad<T: Float>(x: &[T], dy: &[T], g: &ConvGeometry) -> Vec<T> {
     debug_assert_eq!((x.len(), dy.len()), (g.x_len(), g.y_len()));
+    if pointwise::is_pointwise(g) {
+        return pointwise::weight_grad(x, dy, g);
+    }
     let wo = g.out_hw.1;
     let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
     let tasks = g.row_tasks(task_rows(g));

@@ -4,6 +4,7 @@
 pub mod geometry;
 pub mod im2col;
 pub mod kernels;
+pub mod pointwise;
 
 pub use geometry::{conv_out_len, conv_transpose_out_len, ConvGeometry};
 pub use kernels::{channel_sums, conv_forward, conv_input_grad, conv_weight_grad};
