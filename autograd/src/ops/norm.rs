@@ -66,26 +66,32 @@ pub fn update_running_stats<T: Float>(
     }
 }
 
-/// Per-channel `(sum, sum of squares)` of `x` over batch and pixels, in f64.
+/// Per-channel `(mean, biased variance)` of `x` over batch and pixels, in f64. The sums are
+/// taken around a pivot (the channel's first value), so that a mean far from zero does not
+/// cancel the variance's digits away.
 fn channel_moments<T: Float>(x: &[T], [b, c, h, w]: [usize; 4]) -> Vec<(f64, f64)> {
     let plane = h * w;
+    let n = (b * plane) as f64;
     (0..c)
         .into_par_iter()
         .map(|ch| {
-            let (mut s, mut q) = (0.0, 0.0);
-            for bi in 0..b {
-                for v in &x[(bi * c + ch) * plane..(bi * c + ch + 1) * plane] {
-                    let v = v.to_f64();
-                    s += v;
-                    q += v * v;
-                }
-            }
-            (s, q)
+            let pivot = x[ch * plane];
+            let (s, q) = (0..b)
+                .map(|bi| {
+                    let p = &x[(bi * c + ch) * plane..(bi * c + ch + 1) * plane];
+                    lane_sums(p.len(), |i| {
+                        let v = p[i] - pivot;
+                        (v, v * v)
+                    })
+                })
+                .fold((0.0, 0.0), |(s, q), (a, b)| (s + a, q + b));
+            let shift = s / n;
+            (pivot.to_f64() + shift, (q / n - shift * shift).max(0.0))
         })
         .collect()
 }
 
-/// Per-channel `(sum dy, sum dy * xhat)` where `xhat = (x - mean) * invstd`, in f64.
+/// Per-channel `(sum dy, sum dy * xhat)`, in f64.
 fn grad_moments<T: Float>(
     x: &[T],
     dy: &[T],
@@ -98,19 +104,44 @@ fn grad_moments<T: Float>(
     (0..c)
         .into_par_iter()
         .map(|ch| {
-            let (m, is) = (mean[ch].to_f64(), invstd[ch].to_f64());
-            let (mut sd, mut sdx) = (0.0, 0.0);
-            for bi in 0..b {
-                let r = (bi * c + ch) * plane..(bi * c + ch + 1) * plane;
-                for (x, g) in x[r.clone()].iter().zip(&dy[r]) {
-                    let g = g.to_f64();
-                    sd += g;
-                    sdx += g * (x.to_f64() - m) * is;
-                }
-            }
-            (sd, sdx)
+            let (m, is) = (mean[ch], invstd[ch]);
+            (0..b)
+                .map(|bi| {
+                    let r = (bi * c + ch) * plane..(bi * c + ch + 1) * plane;
+                    let (x, g) = (&x[r.clone()], &dy[r]);
+                    lane_sums(x.len(), |i| (g[i], g[i] * (x[i] - m) * is))
+                })
+                .fold((0.0, 0.0), |(s, q), (a, b)| (s + a, q + b))
         })
         .collect()
+}
+
+/// The two sums of `f(i)` over `i < len`, vectorisable: eight lanes of partial sums in `T`
+/// over blocks of 512 elements (short enough to keep f32 rounding small), the blocks added in f64.
+fn lane_sums<T: Float>(len: usize, f: impl Fn(usize) -> (T, T)) -> (f64, f64) {
+    const LANES: usize = 8;
+    const BLOCK: usize = 512;
+    let (mut s, mut q) = (0.0, 0.0);
+    for start in (0..len).step_by(BLOCK) {
+        let end = (start + BLOCK).min(len);
+        let (mut ls, mut lq) = ([T::ZERO; LANES], [T::ZERO; LANES]);
+        let full = start + (end - start) / LANES * LANES;
+        for i0 in (start..full).step_by(LANES) {
+            for l in 0..LANES {
+                let (a, b) = f(i0 + l);
+                ls[l] += a;
+                lq[l] += b;
+            }
+        }
+        for i in full..end {
+            let (a, b) = f(i);
+            ls[0] += a;
+            lq[0] += b;
+        }
+        s += ls.iter().map(|v| v.to_f64()).sum::<f64>();
+        q += lq.iter().map(|v| v.to_f64()).sum::<f64>();
+    }
+    (s, q)
 }
 
 /// `out[plane of (b, c)] = f(c, x plane, other plane)` in parallel over planes.
@@ -170,13 +201,8 @@ impl<T: Float> Tensor<T> {
                     ));
                 }
                 let n = count as f64;
-                let moments = channel_moments(self.data(), dims);
-                let mean: Vec<f64> = moments.iter().map(|(s, _)| s / n).collect();
-                let var: Vec<f64> = moments
-                    .iter()
-                    .zip(&mean)
-                    .map(|((_, q), m)| (q / n - m * m).max(0.0))
-                    .collect();
+                let (mean, var): (Vec<f64>, Vec<f64>) =
+                    channel_moments(self.data(), dims).into_iter().unzip();
                 let stats = BatchStats {
                     mean: mean.iter().map(|&v| T::from_f64(v)).collect(),
                     var_biased: var.iter().map(|&v| T::from_f64(v)).collect(),
