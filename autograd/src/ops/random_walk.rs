@@ -20,6 +20,9 @@ use crate::{Error, Float, Result, Tensor};
 
 /// Query rows per block when full mode runs its backward (bounds the dP buffer).
 const FULL_BACKWARD_ROWS: usize = 512;
+/// Query rows per block of the forward: the block's logits (rows x N) are written, turned into
+/// probabilities and multiplied by V while they are still in cache, whatever the mode keeps.
+const FORWARD_ROWS: usize = 256;
 /// GEMMs with at least this many multiply-adds use faer's parallel kernel.
 const PARALLEL_GEMM_MIN: usize = 1 << 18;
 
@@ -148,7 +151,7 @@ fn forward<T: Float>(
 ) -> (Vec<T>, Option<Saved<T>>) {
     let (d, c, n) = (s.dim, s.channels, s.nodes);
     let rows = match mode {
-        RandomWalkMode::Full => n,
+        RandomWalkMode::Full => FORWARD_ROWS.min(n),
         RandomWalkMode::Blocked { rows } => rows.min(n),
     };
     let keep_probs = keep && mode == RandomWalkMode::Full;
