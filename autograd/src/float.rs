@@ -64,6 +64,17 @@ pub trait Float:
         accumulate: bool,
         par: faer::Par,
     );
+
+    /// `dst = alpha * lhs * rhs (+ dst if accumulate)` on faer views, for operands that are
+    /// not dense row-major buffers (row bands of NCHW planes).
+    fn gemm_view(
+        dst: faer::MatMut<'_, Self>,
+        lhs: faer::MatRef<'_, Self>,
+        rhs: faer::MatRef<'_, Self>,
+        alpha: Self,
+        accumulate: bool,
+        par: faer::Par,
+    );
 }
 
 /// Shared body of the two `gemm` implementations: faer views over our own row-major buffers.
@@ -91,6 +102,18 @@ fn faer_gemm<T: faer::traits::ComplexField + Copy>(
         MatRef::from_row_major_slice(b, k, n)
     };
     let out = MatMut::from_row_major_slice_mut(dst, m, n);
+    faer_gemm_view(out, lhs, rhs, alpha, accumulate, par);
+}
+
+/// `out = alpha * lhs * rhs (+ out if accumulate)` on faer views of any strides.
+fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
+    out: faer::MatMut<'_, T>,
+    lhs: faer::MatRef<'_, T>,
+    rhs: faer::MatRef<'_, T>,
+    alpha: T,
+    accumulate: bool,
+    par: faer::Par,
+) {
     let beta = if accumulate {
         faer::Accum::Add
     } else {
@@ -187,6 +210,16 @@ macro_rules! impl_float {
                     accumulate,
                     par,
                 )
+            }
+            fn gemm_view(
+                dst: faer::MatMut<'_, Self>,
+                lhs: faer::MatRef<'_, Self>,
+                rhs: faer::MatRef<'_, Self>,
+                alpha: Self,
+                accumulate: bool,
+                par: faer::Par,
+            ) {
+                faer_gemm_view(dst, lhs, rhs, alpha, accumulate, par)
             }
         }
     };

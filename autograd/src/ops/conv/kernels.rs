@@ -6,7 +6,8 @@
 //!
 //! Work is cut into bands of output rows. Rayon runs the bands in parallel; each band runs
 //! sequential faer GEMMs on chunks small enough to keep the column matrix in L2, in a workspace
-//! that rayon's `*_init` hands to every job once, not per chunk.
+//! that rayon's `*_init` hands to every job once, not per chunk. The GEMMs read and write the
+//! NCHW planes in place through strided views (a band's rows are `H*W` apart), not copies.
 
 use rayon::prelude::*;
 
@@ -58,73 +59,89 @@ fn split_bands<'a, T>(
     out
 }
 
-/// Copies rows `[r0, r1)` of `count` consecutive planes of `src` into `dst` as a dense
-/// `(count x pixels)` matrix; returns the slice to use (no copy when the rows are the whole plane).
-fn gather_rows<'a, T: Float>(
-    dst: &'a mut Vec<T>,
-    src: &'a [T],
+/// The rows `[start, start + len)` of `count` consecutive planes of `src` as a (count x len)
+/// matrix view with the planes' stride: no copy.
+fn plane_rows<T: Float>(
+    src: &[T],
     plane: usize,
     count: usize,
     (start, len): (usize, usize),
-) -> &'a [T] {
-    if len == plane {
-        return &src[..count * plane];
-    }
-    dst.clear();
-    for c in 0..count {
-        dst.extend_from_slice(&src[c * plane + start..c * plane + start + len]);
-    }
-    dst
+) -> faer::MatRef<'_, T> {
+    let end = start + (count - 1) * plane + len;
+    faer::MatRef::from_row_major_slice_with_stride(&src[start..end], count, len, plane)
 }
 
-/// `y = conv(x, w) (+ bias)` for the geometry `g`.
+/// The output buffer that the parallel tasks of `conv_forward` fill: each task initialises and
+/// then writes its own row band of its own planes, and no two bands overlap.
+#[derive(Clone, Copy)]
+struct Bands<T>(*mut T);
+// SAFETY: the tasks sharing it touch disjoint elements (see `conv_forward`).
+unsafe impl<T: Send> Send for Bands<T> {}
+unsafe impl<T: Send> Sync for Bands<T> {}
+
+impl<T> Bands<T> {
+    /// The start of the buffer (a method, so that closures capture the `Send` wrapper).
+    fn base(&self) -> *mut T {
+        self.0
+    }
+}
+
+/// `y = conv(x, w) (+ bias)` for the geometry `g`. Each task runs im2col on a chunk of output
+/// rows and lets the GEMM write straight into those rows of the output planes.
 pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeometry) -> Vec<T> {
     debug_assert_eq!((x.len(), w.len()), (g.x_len(), g.w_len()));
     if pointwise::is_pointwise(g) {
         return pointwise::forward(x, w, bias, g);
     }
-    let mut y = vec![T::ZERO; g.y_len()];
-    let wo = g.out_hw.1;
+    let (plane, wo) = (g.out_plane(), g.out_hw.1);
     let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
+    let len = g.y_len();
+    let mut y: Vec<T> = Vec::with_capacity(len);
+    let bands = Bands(y.as_mut_ptr());
     let tasks = g.row_tasks(task_rows(g));
-    let outs = split_bands(&mut y, g.out_plane(), g.c_out, wo, &tasks);
-    outs.into_par_iter().zip(&tasks).for_each_init(
-        || (Vec::new(), Vec::new()),
-        |(col, out), (mut slices, &(b, r0, r1))| {
-            let n = (r1 - r0) * wo;
-            col.resize(kk * n, T::ZERO);
-            out.resize(cout_g * n, T::ZERO);
-            for grp in 0..g.groups {
-                let xg = &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
-                im2col(col, xg, g, (r0, r1));
-                let wg = &w[grp * cout_g * kk..(grp + 1) * cout_g * kk];
-                T::gemm(
-                    out,
-                    wg,
-                    false,
-                    col,
-                    false,
-                    (cout_g, kk, n),
-                    T::ONE,
-                    false,
-                    faer::Par::Seq,
-                );
-                for (co, dst) in slices[grp * cout_g..(grp + 1) * cout_g]
-                    .iter_mut()
-                    .enumerate()
-                {
-                    let src = &out[co * n..(co + 1) * n];
-                    match bias {
-                        Some(bias) => {
-                            let bv = bias[grp * cout_g + co];
-                            dst.iter_mut().zip(src).for_each(|(d, s)| *d = *s + bv);
-                        }
-                        None => dst.copy_from_slice(src),
-                    }
-                }
+    tasks.par_iter().for_each_init(Vec::new, |col, &(b, r0, r1)| {
+        let n = (r1 - r0) * wo;
+        col.resize(kk * n, T::ZERO);
+        for grp in 0..g.groups {
+            let xg = &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
+            im2col(col, xg, g, (r0, r1));
+            let first = (b * g.c_out + grp * cout_g) * plane + r0 * wo;
+            for co in 0..cout_g {
+                let v = bias.map_or(T::ZERO, |bias| bias[grp * cout_g + co]);
+                // SAFETY: rows [r0, r1) of plane (b, grp * cout_g + co) lie inside `y`'s
+                // capacity and belong to this task alone; they are written before being read.
+                let row = unsafe {
+                    std::slice::from_raw_parts_mut(
+                        bands.base().add(first + co * plane).cast::<std::mem::MaybeUninit<T>>(),
+                        n,
+                    )
+                };
+                row.iter_mut().for_each(|e| {
+                    e.write(v);
+                });
             }
-        },
-    );
+            // SAFETY: the view covers exactly the rows just initialised (cout_g rows of n
+            // elements, `plane` apart), which no other task touches.
+            let dst = unsafe {
+                faer::MatMut::from_raw_parts_mut(
+                    bands.base().add(first),
+                    cout_g,
+                    n,
+                    plane as isize,
+                    1isize,
+                )
+            };
+            let wg = faer::MatRef::from_row_major_slice(
+                &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
+                cout_g,
+                kk,
+            );
+            let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
+            T::gemm_view(dst, wg, colm, T::ONE, true, faer::Par::Seq);
+        }
+    });
+    // SAFETY: the tasks cover every (image, plane, row) once and initialised all of it.
+    unsafe { y.set_len(len) };
     y
 }
 
@@ -162,27 +179,26 @@ pub fn conv_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> 
             .zip(&mine)
             .zip(&in_bands)
             .for_each_init(
-                || (Vec::new(), Vec::new()),
-                |(dcol, dyt), ((mut slices, &(b, r0, r1)), &(_, band_lo, _))| {
+                Vec::new,
+                |dcol, ((mut slices, &(b, r0, r1)), &(_, band_lo, _))| {
                     for c0 in (r0..r1).step_by(chunk) {
                         let c1 = (c0 + chunk).min(r1);
                         let n = (c1 - c0) * wo;
                         dcol.resize(kk * n, T::ZERO);
                         for grp in 0..g.groups {
-                            let dyg = &dy[(b * g.c_out + grp * cout_g) * g.out_plane()..];
-                            let dyg = gather_rows(dyt, dyg, g.out_plane(), cout_g, (c0 * wo, n));
-                            let wg = &w[grp * cout_g * kk..(grp + 1) * cout_g * kk];
-                            T::gemm(
-                                dcol,
-                                wg,
-                                true,
-                                dyg,
-                                false,
-                                (kk, cout_g, n),
-                                T::ONE,
-                                false,
-                                faer::Par::Seq,
+                            let first = (b * g.c_out + grp * cout_g) * g.out_plane() + c0 * wo;
+                            let dyg = plane_rows(dy, g.out_plane(), cout_g, (first, n));
+                            let wg = faer::MatRef::from_row_major_slice(
+                                &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
+                                cout_g,
+                                kk,
                             );
+                            let dst = faer::MatMut::from_row_major_slice_mut(
+                                &mut dcol[..kk * n],
+                                kk,
+                                n,
+                            );
+                            T::gemm_view(dst, wg.transpose(), dyg, T::ONE, false, faer::Par::Seq);
                             let planes = &mut slices[grp * cin_g..(grp + 1) * cin_g];
                             col2im(dcol, planes, band_lo, g, (c0, c1));
                         }
@@ -205,33 +221,28 @@ pub fn conv_weight_grad<T: Float>(x: &[T], dy: &[T], g: &ConvGeometry) -> Vec<T>
     tasks
         .par_iter()
         .fold(
-            || (vec![T::ZERO; g.w_len()], Vec::new(), Vec::new()),
-            |(mut dw, mut col, mut dyt), &(b, r0, r1)| {
+            || (vec![T::ZERO; g.w_len()], Vec::new()),
+            |(mut dw, mut col), &(b, r0, r1)| {
                 let n = (r1 - r0) * wo;
                 col.resize(kk * n, T::ZERO);
                 for grp in 0..g.groups {
                     let xg =
                         &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
                     im2col(&mut col, xg, g, (r0, r1));
-                    let dyg = &dy[(b * g.c_out + grp * cout_g) * g.out_plane()..];
-                    let dyg = gather_rows(&mut dyt, dyg, g.out_plane(), cout_g, (r0 * wo, n));
-                    let dwg = &mut dw[grp * cout_g * kk..(grp + 1) * cout_g * kk];
-                    T::gemm(
-                        dwg,
-                        dyg,
-                        false,
-                        &col,
-                        true,
-                        (cout_g, n, kk),
-                        T::ONE,
-                        true,
-                        faer::Par::Seq,
+                    let first = (b * g.c_out + grp * cout_g) * g.out_plane() + r0 * wo;
+                    let dyg = plane_rows(dy, g.out_plane(), cout_g, (first, n));
+                    let dwg = faer::MatMut::from_row_major_slice_mut(
+                        &mut dw[grp * cout_g * kk..(grp + 1) * cout_g * kk],
+                        cout_g,
+                        kk,
                     );
+                    let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
+                    T::gemm_view(dwg, dyg, colm.transpose(), T::ONE, true, faer::Par::Seq);
                 }
-                (dw, col, dyt)
+                (dw, col)
             },
         )
-        .map(|(dw, _, _)| dw)
+        .map(|(dw, _)| dw)
         .reduce_with(|mut a, b| {
             a.iter_mut().zip(&b).for_each(|(a, b)| *a += *b);
             a
