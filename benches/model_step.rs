@@ -5,7 +5,8 @@
 //! `benches/compare/compare_model.py` runs this binary and the PyTorch model of
 //! `benches/compare/ftfoot_torch.py` in alternating rounds.
 //!
-//! Run: `cargo bench --bench model_step -- [--size 360x640] [--variant gfl4] [--seconds 10]`.
+//! Run: `cargo bench --bench model_step -- [--size 360x640] [--variant gfl4] [--seconds 10]
+//! [--only train|infer] [--no-recycle]`.
 
 use std::time::{Duration, Instant};
 
@@ -26,6 +27,8 @@ struct Args {
     width: usize,
     variant: Variant,
     seconds: f64,
+    /// Time only the training step ("train") or only inference ("infer"): for profiling.
+    only: Option<String>,
 }
 
 fn parse_args() -> Args {
@@ -34,6 +37,7 @@ fn parse_args() -> Args {
         width: 640,
         variant: Variant::Gfl4,
         seconds: 10.0,
+        only: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -52,6 +56,7 @@ fn parse_args() -> Args {
                     other => panic!("unknown variant {other}"),
                 }
             }
+            "--only" => args.only = it.next(),
             "--no-recycle" => ALLOC.set_limit(0),
             "--seconds" => args.seconds = it.next().expect("--seconds").parse().expect("secs"),
             _ => {} // cargo bench passes --bench
@@ -100,28 +105,37 @@ fn main() {
     let tape = Tape::<f32>::new();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
 
+    let skip = |part: &str| args.only.as_deref().is_some_and(|o| o != part);
     model.train();
-    let (step_ms, step_min, steps) = median_ms(args.seconds, || {
-        let transform = Transform::draw(&mut rng, h, w);
-        tape.clear();
-        let input = StepInput {
-            rgbd: &rgbd,
-            normals: &normals,
-            footprint: &footprint,
-            entropy_weight: None,
-        };
-        let (terms, _) = step_losses(&model, &tape, &input, transform).expect("forward");
-        let total = terms.total(&weights).expect("loss");
-        let grads = tape.backward(&total).expect("backward");
-        optimizer.step(&model, &grads).expect("optimizer step");
-    });
+    let (step_ms, step_min, steps) = if skip("train") {
+        (f64::NAN, f64::NAN, 0)
+    } else {
+        median_ms(args.seconds, || {
+            let transform = Transform::draw(&mut rng, h, w);
+            tape.clear();
+            let input = StepInput {
+                rgbd: &rgbd,
+                normals: &normals,
+                footprint: &footprint,
+                entropy_weight: None,
+            };
+            let (terms, _) = step_losses(&model, &tape, &input, transform).expect("forward");
+            let total = terms.total(&weights).expect("loss");
+            let grads = tape.backward(&total).expect("backward");
+            optimizer.step(&model, &grads).expect("optimizer step");
+        })
+    };
     tape.clear();
 
     model.eval();
-    let (infer_ms, infer_min, infers) = median_ms(args.seconds / 2.0, || {
-        let _no_grad = tape.no_grad();
-        std::hint::black_box(model.forward(&tape, &rgbd).expect("forward"));
-    });
+    let (infer_ms, infer_min, infers) = if skip("infer") {
+        (f64::NAN, f64::NAN, 0)
+    } else {
+        median_ms(args.seconds / 2.0, || {
+            let _no_grad = tape.no_grad();
+            std::hint::black_box(model.forward(&tape, &rgbd).expect("forward"));
+        })
+    };
     println!(
         "{{\"variant\": \"{:?}\", \"height\": {h}, \"width\": {w}, \"params\": {}, \"threads\": {}, \"train_step_ms\": {step_ms:.2}, \"train_step_min_ms\": {step_min:.2}, \"steps\": {steps}, \"infer_ms\": {infer_ms:.2}, \"infer_min_ms\": {infer_min:.2}, \"infers\": {infers}}}",
         args.variant,

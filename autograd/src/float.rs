@@ -37,6 +37,7 @@ pub trait Float:
     fn from_usize(v: usize) -> Self {
         Self::from_f64(v as f64)
     }
+    /// For f32 the vectorisable polynomial of `expf` (within 2 ulp), for f64 libm's.
     fn exp(self) -> Self;
     fn ln(self) -> Self;
     fn sqrt(self) -> Self;
@@ -124,7 +125,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
 }
 
 macro_rules! impl_float {
-    ($t:ty, $descr:expr) => {
+    ($t:ty, $descr:expr, $exp:expr) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -140,7 +141,7 @@ macro_rules! impl_float {
             }
             #[inline]
             fn exp(self) -> Self {
-                <$t>::exp(self)
+                $exp(self)
             }
             #[inline]
             fn ln(self) -> Self {
@@ -225,5 +226,5 @@ macro_rules! impl_float {
     };
 }
 
-impl_float!(f32, "<f4");
-impl_float!(f64, "<f8");
+impl_float!(f32, "<f4", crate::expf::exp_f32);
+impl_float!(f64, "<f8", f64::exp);

@@ -12,6 +12,7 @@
 pub mod alloc;
 pub mod denormals;
 pub mod error;
+pub mod expf;
 pub mod float;
 pub mod gradcheck;
 pub mod npy;

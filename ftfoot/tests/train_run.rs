@@ -5,27 +5,12 @@ use std::path::{Path, PathBuf};
 
 use ftfoot::train::source::DataConfig;
 use ftfoot::train::{train, TrainConfig};
-use ftfoot::world::{generate, CameraConfig, GenerateConfig, Layout, LidarConfig, WorldConfig};
+use ftfoot::world::{generate, GenerateConfig, Layout};
 
 fn world(root: &Path) {
     for (split, seed, frames) in [("training", 5, 24), ("validation", 6, 8)] {
-        let mut cfg = GenerateConfig::for_layout(Layout::Orfd);
-        cfg.seed = seed;
-        cfg.frames = frames;
+        let mut cfg = GenerateConfig::small(Layout::Orfd, frames, seed, 60.0);
         cfg.split = split.into();
-        cfg.world = WorldConfig {
-            size_m: 60.0,
-            cell_m: 0.1,
-        };
-        cfg.lidar = LidarConfig {
-            beams: 32,
-            columns: 256,
-            ..LidarConfig::default()
-        };
-        cfg.rig.camera = CameraConfig {
-            mount_height: cfg.rig.camera.mount_height,
-            ..CameraConfig::orfd_like(160, 90)
-        };
         generate(&cfg, root, &|_| {}).unwrap();
     }
 }

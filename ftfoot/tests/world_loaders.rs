@@ -4,26 +4,10 @@
 use std::path::PathBuf;
 
 use ftfoot::data::{FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset};
-use ftfoot::world::{generate, CameraConfig, GenerateConfig, Layout, LidarConfig, WorldConfig};
+use ftfoot::world::{generate, GenerateConfig, Layout};
 
 fn small(layout: Layout, frames: usize) -> GenerateConfig {
-    let mut cfg = GenerateConfig::for_layout(layout);
-    cfg.seed = 3;
-    cfg.frames = frames;
-    cfg.world = WorldConfig {
-        size_m: 80.0,
-        cell_m: 0.1,
-    };
-    cfg.lidar = LidarConfig {
-        beams: 32,
-        columns: 256,
-        ..LidarConfig::default()
-    };
-    cfg.rig.camera = CameraConfig {
-        mount_height: cfg.rig.camera.mount_height,
-        ..CameraConfig::orfd_like(160, 90)
-    };
-    cfg
+    GenerateConfig::small(layout, frames, 3, 80.0)
 }
 
 fn temp_dir(name: &str) -> PathBuf {

@@ -7,6 +7,7 @@
 use rayon::prelude::*;
 
 use crate::ops::matmul::batched_gemm;
+use crate::ops::zeroed_planes;
 use crate::shape::numel;
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -39,25 +40,21 @@ fn fma_into<T: Float>(out: &mut [T], a: &[T], b: &[T]) {
 /// Per-pixel forward: one work item per output plane (b, o), walking the pixels in tiles.
 pub fn channel_mix_per_pixel_forward<T: Float>(x: &[T], m: &[T], s: &ChannelMixShape) -> Vec<T> {
     let (ci, co, p) = (s.inputs, s.outputs, s.pixels);
-    let mut y = vec![T::ZERO; s.batch * co * p];
-    y.par_chunks_mut(p.max(1))
-        .enumerate()
-        .for_each(|(plane, out)| {
-            let b = plane / co;
-            let mp = &m[plane * ci * p..(plane + 1) * ci * p];
-            let xb = &x[b * ci * p..(b + 1) * ci * p];
-            for t0 in (0..p).step_by(TILE) {
-                let t1 = (t0 + TILE).min(p);
-                for i in 0..ci {
-                    fma_into(
-                        &mut out[t0..t1],
-                        &mp[i * p + t0..i * p + t1],
-                        &xb[i * p + t0..i * p + t1],
-                    );
-                }
+    zeroed_planes(s.batch * co * p, p, |plane, out| {
+        let b = plane / co;
+        let mp = &m[plane * ci * p..(plane + 1) * ci * p];
+        let xb = &x[b * ci * p..(b + 1) * ci * p];
+        for t0 in (0..p).step_by(TILE) {
+            let t1 = (t0 + TILE).min(p);
+            for i in 0..ci {
+                fma_into(
+                    &mut out[t0..t1],
+                    &mp[i * p + t0..i * p + t1],
+                    &xb[i * p + t0..i * p + t1],
+                );
             }
-        });
-    y
+        }
+    })
 }
 
 /// Per-pixel gradient for X: `dX[b,i,p] = sum_o M[b, o C + i, p] dY[b,o,p]`.
@@ -67,25 +64,21 @@ pub fn channel_mix_per_pixel_backward_input<T: Float>(
     s: &ChannelMixShape,
 ) -> Vec<T> {
     let (ci, co, p) = (s.inputs, s.outputs, s.pixels);
-    let mut dx = vec![T::ZERO; s.batch * ci * p];
-    dx.par_chunks_mut(p.max(1))
-        .enumerate()
-        .for_each(|(plane, out)| {
-            let (b, i) = (plane / ci, plane % ci);
-            for t0 in (0..p).step_by(TILE) {
-                let t1 = (t0 + TILE).min(p);
-                for o in 0..co {
-                    let row = ((b * co + o) * ci + i) * p;
-                    let g = (b * co + o) * p;
-                    fma_into(
-                        &mut out[t0..t1],
-                        &m[row + t0..row + t1],
-                        &dy[g + t0..g + t1],
-                    );
-                }
+    zeroed_planes(s.batch * ci * p, p, |plane, out| {
+        let (b, i) = (plane / ci, plane % ci);
+        for t0 in (0..p).step_by(TILE) {
+            let t1 = (t0 + TILE).min(p);
+            for o in 0..co {
+                let row = ((b * co + o) * ci + i) * p;
+                let g = (b * co + o) * p;
+                fma_into(
+                    &mut out[t0..t1],
+                    &m[row + t0..row + t1],
+                    &dy[g + t0..g + t1],
+                );
             }
-        });
-    dx
+        }
+    })
 }
 
 /// Per-pixel gradient for M: `dM[b, o C + i, p] = dY[b,o,p] X[b,i,p]`.
@@ -95,17 +88,22 @@ pub fn channel_mix_per_pixel_backward_mix<T: Float>(
     s: &ChannelMixShape,
 ) -> Vec<T> {
     let (ci, co, p) = (s.inputs, s.outputs, s.pixels);
-    let mut dm = vec![T::ZERO; s.batch * co * ci * p];
-    dm.par_chunks_mut(p.max(1))
+    let len = s.batch * co * ci * p;
+    let mut dm = Vec::with_capacity(len);
+    dm.spare_capacity_mut()[..len]
+        .par_chunks_mut(p.max(1))
         .enumerate()
         .for_each(|(row, out)| {
             let (b, o, i) = (row / (co * ci), (row / ci) % co, row % ci);
             let g = &dy[(b * co + o) * p..(b * co + o + 1) * p];
             let xi = &x[(b * ci + i) * p..(b * ci + i + 1) * p];
             for ((d, &g), &x) in out.iter_mut().zip(g).zip(xi) {
-                *d = g * x;
+                d.write(g * x);
             }
         });
+    // SAFETY: the rows of `p` cover `[0, len)` and the zip wrote each element (g and xi are
+    // `p` long).
+    unsafe { dm.set_len(len) };
     dm
 }
 

@@ -7,8 +7,7 @@
 //! channels. The kernels walk image rows tap by tap, so no unfolded (B, C k^2, H W) tensor is
 //! ever built.
 
-use rayon::prelude::*;
-
+use crate::ops::zeroed_planes;
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
 
@@ -100,23 +99,19 @@ fn fma_into<T: Float>(out: &mut [T], a: &[T], b: &[T]) {
 /// Forward kernel: `x` (B,C,H,W), `filters` per `s`, returns Y (B,C,H,W).
 pub fn local_conv2d_forward<T: Float>(x: &[T], filters: &[T], s: &LocalConvShape) -> Vec<T> {
     let (hw, w) = (s.plane(), s.width);
-    let mut y = vec![T::ZERO; x.len()];
-    y.par_chunks_mut(hw.max(1))
-        .enumerate()
-        .for_each(|(plane, out)| {
-            let (b, c) = (plane / s.channels, plane % s.channels);
-            let xp = &x[plane * hw..(plane + 1) * hw];
-            let kp = s.filters_of(filters, b, c);
-            for_each_tap_row(s, |t, oy, iy, cols, icols| {
-                let k0 = t * hw + oy * w;
-                fma_into(
-                    &mut out[oy * w + cols.start..oy * w + cols.end],
-                    &xp[iy * w + icols.start..iy * w + icols.end],
-                    &kp[k0 + cols.start..k0 + cols.end],
-                );
-            });
+    zeroed_planes(x.len(), hw, |plane, out| {
+        let (b, c) = (plane / s.channels, plane % s.channels);
+        let xp = &x[plane * hw..(plane + 1) * hw];
+        let kp = s.filters_of(filters, b, c);
+        for_each_tap_row(s, |t, oy, iy, cols, icols| {
+            let k0 = t * hw + oy * w;
+            fma_into(
+                &mut out[oy * w + cols.start..oy * w + cols.end],
+                &xp[iy * w + icols.start..iy * w + icols.end],
+                &kp[k0 + cols.start..k0 + cols.end],
+            );
         });
-    y
+    })
 }
 
 /// Gradient for X: each output gradient is scattered back through the filter taps,
@@ -127,23 +122,19 @@ pub fn local_conv2d_backward_input<T: Float>(
     s: &LocalConvShape,
 ) -> Vec<T> {
     let (hw, w) = (s.plane(), s.width);
-    let mut dx = vec![T::ZERO; dy.len()];
-    dx.par_chunks_mut(hw.max(1))
-        .enumerate()
-        .for_each(|(plane, out)| {
-            let (b, c) = (plane / s.channels, plane % s.channels);
-            let gp = &dy[plane * hw..(plane + 1) * hw];
-            let kp = s.filters_of(filters, b, c);
-            for_each_tap_row(s, |t, oy, iy, cols, icols| {
-                let k0 = t * hw + oy * w;
-                fma_into(
-                    &mut out[iy * w + icols.start..iy * w + icols.end],
-                    &gp[oy * w + cols.start..oy * w + cols.end],
-                    &kp[k0 + cols.start..k0 + cols.end],
-                );
-            });
+    zeroed_planes(dy.len(), hw, |plane, out| {
+        let (b, c) = (plane / s.channels, plane % s.channels);
+        let gp = &dy[plane * hw..(plane + 1) * hw];
+        let kp = s.filters_of(filters, b, c);
+        for_each_tap_row(s, |t, oy, iy, cols, icols| {
+            let k0 = t * hw + oy * w;
+            fma_into(
+                &mut out[iy * w + icols.start..iy * w + icols.end],
+                &gp[oy * w + cols.start..oy * w + cols.end],
+                &kp[k0 + cols.start..k0 + cols.end],
+            );
         });
-    dx
+    })
 }
 
 /// Gradient for the filters: `dK[c,t,y,x] = dY[c,y,x] X[c,y+dy,x+dx]` (0 where the neighbour is
@@ -155,38 +146,34 @@ pub fn local_conv2d_backward_filters<T: Float>(dy: &[T], x: &[T], s: &LocalConvS
     } else {
         s.batch * s.channels
     };
-    let mut dk = vec![T::ZERO; groups * kk * hw];
     // One work item per filter plane (group, tap): it sums over the channels it serves.
-    dk.par_chunks_mut(hw.max(1))
-        .enumerate()
-        .for_each(|(item, out)| {
-            let (group, t) = (item / kk, item % kk);
-            let planes = if s.shared {
-                group * s.channels..(group + 1) * s.channels
-            } else {
-                group..group + 1
-            };
-            let (ddy, ddx) = s.offset(t);
-            let cols = valid(w, ddx);
-            if cols.is_empty() {
-                return;
+    zeroed_planes(groups * kk * hw, hw, |item, out| {
+        let (group, t) = (item / kk, item % kk);
+        let planes = if s.shared {
+            group * s.channels..(group + 1) * s.channels
+        } else {
+            group..group + 1
+        };
+        let (ddy, ddx) = s.offset(t);
+        let cols = valid(w, ddx);
+        if cols.is_empty() {
+            return;
+        }
+        let icol0 = (cols.start as isize + ddx) as usize;
+        for plane in planes {
+            let gp = &dy[plane * hw..(plane + 1) * hw];
+            let xp = &x[plane * hw..(plane + 1) * hw];
+            for oy in valid(s.height, ddy) {
+                let iy = (oy as isize + ddy) as usize;
+                let n = cols.len();
+                fma_into(
+                    &mut out[oy * w + cols.start..][..n],
+                    &gp[oy * w + cols.start..][..n],
+                    &xp[iy * w + icol0..][..n],
+                );
             }
-            let icol0 = (cols.start as isize + ddx) as usize;
-            for plane in planes {
-                let gp = &dy[plane * hw..(plane + 1) * hw];
-                let xp = &x[plane * hw..(plane + 1) * hw];
-                for oy in valid(s.height, ddy) {
-                    let iy = (oy as isize + ddy) as usize;
-                    let n = cols.len();
-                    fma_into(
-                        &mut out[oy * w + cols.start..][..n],
-                        &gp[oy * w + cols.start..][..n],
-                        &xp[iy * w + icol0..][..n],
-                    );
-                }
-            }
-        });
-    dk
+        }
+    })
 }
 
 /// Checks the operands of `local_conv2d` and returns their sizes.

@@ -51,6 +51,31 @@ pub(crate) unsafe fn filled<U: Copy + Send + Sync>(
     out
 }
 
+/// A buffer of `len` elements in planes of `plane`: each plane is zeroed by the task that then
+/// runs `f(index, plane)` on it, in parallel. Zeroing in the task, while the plane is about to
+/// be used, is cheaper than a zero-filled allocation (one more pass over memory, on one thread).
+pub(crate) fn zeroed_planes<U: crate::Float>(
+    len: usize,
+    plane: usize,
+    f: impl Fn(usize, &mut [U]) + Sync,
+) -> Vec<U> {
+    let mut out = Vec::with_capacity(len);
+    out.spare_capacity_mut()[..len]
+        .par_chunks_mut(plane.max(1))
+        .enumerate()
+        .for_each(|(i, p)| {
+            p.iter_mut().for_each(|e| {
+                e.write(U::ZERO);
+            });
+            // SAFETY: every element of `p` was written just above.
+            let p = unsafe { &mut *(p as *mut [std::mem::MaybeUninit<U>] as *mut [U]) };
+            f(i, p);
+        });
+    // SAFETY: the planes cover `[0, len)` and each was zeroed.
+    unsafe { out.set_len(len) };
+    out
+}
+
 /// `f` applied to every element, in parallel for large inputs.
 pub(crate) fn map<T: Copy + Send + Sync, U: Copy + Send + Sync>(
     x: &[T],

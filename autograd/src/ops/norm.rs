@@ -6,6 +6,8 @@
 //! `update_running_stats`, choosing the biased variance (the reference) or the unbiased one
 //! (`torch.nn.BatchNorm2d`).
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use crate::ops::conv::nchw;
@@ -144,27 +146,37 @@ fn lane_sums<T: Float>(len: usize, f: impl Fn(usize) -> (T, T)) -> (f64, f64) {
     (s, q)
 }
 
-/// `out[plane of (b, c)] = f(c, x plane, other plane)` in parallel over planes.
-fn per_plane<T: Float>(
+/// A new buffer with `f(channel, x_plane, out_plane)` run on every plane in parallel.
+///
+/// # Safety
+/// `f` must write the whole output plane (it is not zeroed first).
+unsafe fn map_planes<T: Float>(
     x: &[T],
-    other: &[T],
     channels: usize,
     plane: usize,
-    f: impl Fn(usize, &mut [T], &[T], &[T]) + Sync,
+    f: impl Fn(usize, &[T], &mut [MaybeUninit<T>]) + Sync,
 ) -> Vec<T> {
-    let mut out = vec![T::ZERO; x.len()];
-    out.par_chunks_mut(plane.max(1))
+    let mut out = Vec::with_capacity(x.len());
+    out.spare_capacity_mut()[..x.len()]
+        .par_chunks_mut(plane.max(1))
         .enumerate()
-        .for_each(|(i, o)| {
-            let r = i * plane..(i + 1) * plane;
-            let other = if other.is_empty() {
-                &[][..]
-            } else {
-                &other[r.clone()]
-            };
-            f(i % channels, o, &x[r], other)
-        });
+        .for_each(|(i, o)| f(i % channels, &x[i * plane..(i + 1) * plane], o));
+    // SAFETY: the planes cover the buffer and the caller's `f` wrote each of them whole.
+    unsafe { out.set_len(x.len()) };
     out
+}
+
+/// `f(channel, buf_plane, x_plane)` on every plane of `buf` in place, in parallel.
+fn update_planes<T: Float>(
+    buf: &mut [T],
+    x: &[T],
+    channels: usize,
+    plane: usize,
+    f: impl Fn(usize, &mut [T], &[T]) + Sync,
+) {
+    buf.par_chunks_mut(plane.max(1))
+        .enumerate()
+        .for_each(|(i, o)| f(i % channels, o, &x[i * plane..(i + 1) * plane]));
 }
 
 impl<T: Float> Tensor<T> {
@@ -242,12 +254,15 @@ impl<T: Float> Tensor<T> {
         let mean = to_t(&mean);
         let gam: Vec<T> = gamma.map_or_else(|| vec![T::ONE; c], |g| g.data().to_vec());
         let bet: Vec<T> = beta.map_or_else(|| vec![T::ZERO; c], |g| g.data().to_vec());
-        let y = per_plane(self.data(), &[], c, h * w, |ch, o, x, _| {
-            let (m, s, bb) = (mean[ch], invstd[ch] * gam[ch], bet[ch]);
-            o.iter_mut()
-                .zip(x)
-                .for_each(|(o, x)| *o = (*x - m) * s + bb);
-        });
+        // SAFETY: the zip writes every element of the output plane (as long as the input's).
+        let y = unsafe {
+            map_planes(self.data(), c, h * w, |ch, x, o| {
+                let (m, s, bb) = (mean[ch], invstd[ch] * gam[ch], bet[ch]);
+                o.iter_mut().zip(x).for_each(|(o, x)| {
+                    o.write((*x - m) * s + bb);
+                });
+            })
+        };
         let y = Tensor::from_parts(y, self.shape().to_vec());
         let mut inputs = vec![self];
         inputs.extend(gamma);
@@ -257,24 +272,26 @@ impl<T: Float> Tensor<T> {
         }
         let x = self.detach();
         let (has_gamma, has_beta) = (gamma.is_some(), beta.is_some());
-        let y = record(OP, y, &inputs, move |dy, needs| {
+        let y = record(OP, y, &inputs, move |mut dy, needs| {
             let moments = grad_moments(x.data(), &dy, &mean, &invstd, dims);
             let n = count as f64;
+            // dx overwrites dy in place: nothing else needs dy once the moments are taken.
             let dx = needs[0].then(|| {
-                per_plane(x.data(), &dy, c, h * w, |ch, o, x, dy| {
+                update_planes(&mut dy, x.data(), c, h * w, |ch, g, x| {
                     let (m, is) = (mean[ch], invstd[ch]);
                     let k = gam[ch] * is;
                     if train {
                         let mean_dy = T::from_f64(moments[ch].0 / n);
                         let mean_dy_xhat = T::from_f64(moments[ch].1 / n);
-                        for ((o, x), g) in o.iter_mut().zip(x).zip(dy) {
+                        for (g, x) in g.iter_mut().zip(x) {
                             let xhat = (*x - m) * is;
-                            *o = k * (*g - mean_dy - xhat * mean_dy_xhat);
+                            *g = k * (*g - mean_dy - xhat * mean_dy_xhat);
                         }
                     } else {
-                        o.iter_mut().zip(dy).for_each(|(o, g)| *o = k * *g);
+                        g.iter_mut().for_each(|g| *g = k * *g);
                     }
-                })
+                });
+                dy
             });
             let mut grads = vec![dx];
             let mut slot = 1;

@@ -157,6 +157,28 @@ impl GenerateConfig {
         }
         cfg
     }
+
+    /// A small world that generates in seconds, for tests and quick looks: `size_m` metres
+    /// square at 10 cm cells, a 160x90 camera of the ORFD kind and a 32 x 256 LiDAR.
+    pub fn small(layout: Layout, frames: usize, seed: u64, size_m: f32) -> Self {
+        let mut cfg = Self::for_layout(layout);
+        cfg.seed = seed;
+        cfg.frames = frames;
+        cfg.world = WorldConfig {
+            size_m,
+            cell_m: 0.1,
+        };
+        cfg.lidar = LidarConfig {
+            beams: 32,
+            columns: 256,
+            ..LidarConfig::default()
+        };
+        cfg.rig.camera = super::CameraConfig {
+            mount_height: cfg.rig.camera.mount_height,
+            ..super::CameraConfig::orfd_like(160, 90)
+        };
+        cfg
+    }
 }
 
 fn validate(cfg: &GenerateConfig) -> Result<(), WorldError> {

@@ -99,47 +99,52 @@ pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeom
     let mut y: Vec<T> = Vec::with_capacity(len);
     let bands = Bands(y.as_mut_ptr());
     let tasks = g.row_tasks(task_rows(g));
-    tasks.par_iter().for_each_init(Vec::new, |col, &(b, r0, r1)| {
-        let n = (r1 - r0) * wo;
-        col.resize(kk * n, T::ZERO);
-        for grp in 0..g.groups {
-            let xg = &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
-            im2col(col, xg, g, (r0, r1));
-            let first = (b * g.c_out + grp * cout_g) * plane + r0 * wo;
-            for co in 0..cout_g {
-                let v = bias.map_or(T::ZERO, |bias| bias[grp * cout_g + co]);
-                // SAFETY: rows [r0, r1) of plane (b, grp * cout_g + co) lie inside `y`'s
-                // capacity and belong to this task alone; they are written before being read.
-                let row = unsafe {
-                    std::slice::from_raw_parts_mut(
-                        bands.base().add(first + co * plane).cast::<std::mem::MaybeUninit<T>>(),
+    tasks
+        .par_iter()
+        .for_each_init(Vec::new, |col, &(b, r0, r1)| {
+            let n = (r1 - r0) * wo;
+            col.resize(kk * n, T::ZERO);
+            for grp in 0..g.groups {
+                let xg = &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
+                im2col(col, xg, g, (r0, r1));
+                let first = (b * g.c_out + grp * cout_g) * plane + r0 * wo;
+                for co in 0..cout_g {
+                    let v = bias.map_or(T::ZERO, |bias| bias[grp * cout_g + co]);
+                    // SAFETY: rows [r0, r1) of plane (b, grp * cout_g + co) lie inside `y`'s
+                    // capacity and belong to this task alone; they are written before being read.
+                    let row = unsafe {
+                        std::slice::from_raw_parts_mut(
+                            bands
+                                .base()
+                                .add(first + co * plane)
+                                .cast::<std::mem::MaybeUninit<T>>(),
+                            n,
+                        )
+                    };
+                    row.iter_mut().for_each(|e| {
+                        e.write(v);
+                    });
+                }
+                // SAFETY: the view covers exactly the rows just initialised (cout_g rows of n
+                // elements, `plane` apart), which no other task touches.
+                let dst = unsafe {
+                    faer::MatMut::from_raw_parts_mut(
+                        bands.base().add(first),
+                        cout_g,
                         n,
+                        plane as isize,
+                        1isize,
                     )
                 };
-                row.iter_mut().for_each(|e| {
-                    e.write(v);
-                });
-            }
-            // SAFETY: the view covers exactly the rows just initialised (cout_g rows of n
-            // elements, `plane` apart), which no other task touches.
-            let dst = unsafe {
-                faer::MatMut::from_raw_parts_mut(
-                    bands.base().add(first),
+                let wg = faer::MatRef::from_row_major_slice(
+                    &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
                     cout_g,
-                    n,
-                    plane as isize,
-                    1isize,
-                )
-            };
-            let wg = faer::MatRef::from_row_major_slice(
-                &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
-                cout_g,
-                kk,
-            );
-            let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
-            T::gemm_view(dst, wg, colm, T::ONE, true, faer::Par::Seq);
-        }
-    });
+                    kk,
+                );
+                let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
+                T::gemm_view(dst, wg, colm, T::ONE, true, faer::Par::Seq);
+            }
+        });
     // SAFETY: the tasks cover every (image, plane, row) once and initialised all of it.
     unsafe { y.set_len(len) };
     y
@@ -193,11 +198,8 @@ pub fn conv_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> 
                                 cout_g,
                                 kk,
                             );
-                            let dst = faer::MatMut::from_row_major_slice_mut(
-                                &mut dcol[..kk * n],
-                                kk,
-                                n,
-                            );
+                            let dst =
+                                faer::MatMut::from_row_major_slice_mut(&mut dcol[..kk * n], kk, n);
                             T::gemm_view(dst, wg.transpose(), dyg, T::ONE, false, faer::Par::Seq);
                             let planes = &mut slices[grp * cin_g..(grp + 1) * cin_g];
                             col2im(dcol, planes, band_lo, g, (c0, c1));
