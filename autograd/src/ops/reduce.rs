@@ -37,7 +37,7 @@ pub(crate) fn max_nan<T: Float>(a: T, b: T) -> T {
 }
 
 /// The max of a non-empty slice with 16 independent lanes, so the compiler can vectorise it.
-fn lane_max<T: Float>(x: &[T]) -> T {
+pub(crate) fn lane_max<T: Float>(x: &[T]) -> T {
     const LANES: usize = 16;
     let mut acc = [x[0]; LANES];
     let mut chunks = x.chunks_exact(LANES);

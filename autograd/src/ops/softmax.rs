@@ -6,8 +6,9 @@
 //! run over the contiguous `inner` lanes, so the last axis (`inner = 1`) and inner axes (NCHW
 //! channels, `inner = H*W`) both stream through memory.
 
-use crate::ops::reduce::max_nan;
+use crate::ops::reduce::{lane_max, max_nan};
 use crate::ops::shape::fill_rows;
+use crate::ops::softmax_exp::exp_shifted_sum;
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
 use crate::{Float, Result, Tensor};
@@ -32,17 +33,14 @@ pub fn softmax_kernel<T: Float>(
     y
 }
 
-/// One contiguous row.
+/// One contiguous row (lane-parallel max and exp-sum, so both loops vectorise).
 fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
-    let max = x
-        .iter()
-        .copied()
-        .fold(T::from_f64(f64::NEG_INFINITY), max_nan);
-    let mut sum = T::ZERO;
-    for (y, &x) in y.iter_mut().zip(x) {
-        *y = (x - max).exp();
-        sum += *y;
+    if x.is_empty() {
+        return;
     }
+    let max = lane_max(x);
+    y.copy_from_slice(x);
+    let sum = exp_shifted_sum(y, max);
     if log {
         let shift = max + sum.ln();
         y.iter_mut().zip(x).for_each(|(y, &x)| *y = x - shift);
