@@ -8,6 +8,11 @@
 use autograd::Tensor;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
+/// As in the training binaries: freed large blocks are reused, so an op's output costs no
+/// page faults (without it, a fresh 1 MiB output costs about 0.45 ms of faults here).
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(1 << 30);
+
 const ROWS: usize = 4096;
 const COLS: usize = 1024;
 const N: usize = ROWS * COLS;

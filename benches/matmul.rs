@@ -8,6 +8,11 @@
 use autograd::{Tape, Tensor};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
+/// As in the training binaries: freed large blocks are reused, so an op's output costs no
+/// page faults (without it, a fresh 1 MiB output costs about 0.45 ms of faults here).
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(1 << 30);
+
 const SIZES: [usize; 3] = [512, 1024, 2048];
 
 fn two_threads() {
@@ -72,5 +77,54 @@ fn matmul(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, matmul);
+/// faer alone and the tape forward timed in alternation (A, B, A, B, ...), so that the noise of
+/// a shared machine falls on both alike; prints the medians and their ratio per size.
+fn interleaved(_: &mut Criterion) {
+    two_threads();
+    for n in SIZES {
+        let a = Tensor::<f32>::uniform(&[n, n], -1.0, 1.0, 1);
+        let b = Tensor::<f32>::uniform(&[n, n], -1.0, 1.0, 2);
+        let mut out = vec![0.0f32; n * n];
+        let mut faer_alone = || {
+            let lhs = faer::MatRef::from_row_major_slice(a.data(), n, n);
+            let rhs = faer::MatRef::from_row_major_slice(b.data(), n, n);
+            let dst = faer::MatMut::from_row_major_slice_mut(&mut out, n, n);
+            let par = faer::Par::rayon(0);
+            faer::linalg::matmul::matmul(dst, faer::Accum::Replace, lhs, rhs, 1.0f32, par);
+        };
+        let mut tape_forward = || {
+            let tape = Tape::new();
+            let (la, lb) = (tape.leaf(&a), tape.leaf(&b));
+            std::hint::black_box(la.matmul(&lb).unwrap());
+        };
+        let time = |f: &mut dyn FnMut()| {
+            let t = std::time::Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e3
+        };
+        let (mut fa, mut tf) = (Vec::new(), Vec::new());
+        let rounds = (2_000_000_000 / (n * n * n)).clamp(10, 200);
+        for r in 0..rounds + 3 {
+            let (x, y) = (time(&mut faer_alone), time(&mut tape_forward));
+            if r >= 3 {
+                fa.push(x);
+                tf.push(y);
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (fa, tf) = (median(&mut fa), median(&mut tf));
+        let gflops = |ms: f64| 2.0 * (n * n * n) as f64 / ms / 1e6;
+        println!(
+            "interleaved matmul {n}: faer alone {fa:.3} ms ({:.0} GFLOP/s), tape forward {tf:.3} ms ({:.0} GFLOP/s), tape reaches {:.2} of faer",
+            gflops(fa),
+            gflops(tf),
+            fa / tf
+        );
+    }
+}
+
+criterion_group!(benches, interleaved, matmul);
 criterion_main!(benches);
