@@ -10,6 +10,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Training allocates the same large tensors every step: keep freed blocks (up to 4 GiB) for
+/// reuse instead of paying the OS's page faults for them again each step.
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(4 << 30);
+
 #[derive(Parser)]
 #[command(
     name = "ftfoot",
