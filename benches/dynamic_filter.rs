@@ -10,45 +10,20 @@
 //!
 //! Run: `cargo bench --bench dynamic_filter`.
 
-use std::alloc::{GlobalAlloc, Layout};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use autograd::{Tape, Tensor};
 use criterion::{criterion_group, BenchmarkId, Criterion};
 
-struct Counting;
-static CURRENT: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-/// What the training binaries use: large freed blocks are reused, not returned to the OS.
-static INNER: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(2 << 30);
-
-// SAFETY: forwards every call unchanged to the recycling allocator, adding only counters.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-        PEAK.fetch_max(now, Ordering::Relaxed);
-        unsafe { INNER.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
-        unsafe { INNER.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static ALLOCATOR: Counting = Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::peak_mib;
 
 /// Peak heap MiB of `step` on top of what was live before, and the MiB of the input gradients
 /// (the part no implementation can avoid).
 fn report(name: &str, inputs: &[&Tensor<f32>], step: impl FnOnce()) {
-    let base = CURRENT.load(Ordering::SeqCst);
-    PEAK.store(base, Ordering::SeqCst);
-    step();
-    let mib = |b: usize| b as f64 / (1 << 20) as f64;
-    let peak = mib(PEAK.load(Ordering::SeqCst) - base);
-    let grads = mib(inputs.iter().map(|t| t.numel() * 4).sum());
+    let peak = peak_mib(step);
+    let grads = inputs.iter().map(|t| t.numel() * 4).sum::<usize>() as f64 / (1 << 20) as f64;
     println!(
         "peak-memory {name} fwd+bwd: {peak:.1} MiB ({:.1} MiB beyond the gradients)",
         peak - grads

@@ -10,35 +10,14 @@
 //!
 //! Run: `cargo bench --bench random_walk`.
 
-use std::alloc::{GlobalAlloc, Layout};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use autograd::{random_walk, RandomWalkMode, Tape, Tensor};
 use criterion::{criterion_group, Criterion};
 
-struct Counting;
-static CURRENT: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-/// What the training binaries use: large freed blocks are reused, not returned to the OS.
-static INNER: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(2 << 30);
-
-// SAFETY: forwards every call unchanged to the recycling allocator, adding only counters.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-        PEAK.fetch_max(now, Ordering::Relaxed);
-        unsafe { INNER.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
-        unsafe { INNER.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static ALLOCATOR: Counting = Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::peak_mib;
 
 const MODES: [(&str, RandomWalkMode); 2] = [
     ("full", RandomWalkMode::Full),
@@ -81,13 +60,6 @@ fn module_inputs() -> [Tensor<f32>; 3] {
         Tensor::normal(&[1, 8, n], 0.0, 0.6, 2),
         Tensor::normal(&[1, 64, n], 0.0, 1.0, 3),
     ]
-}
-
-fn peak_mib(step: impl FnOnce()) -> f64 {
-    let base = CURRENT.load(Ordering::SeqCst);
-    PEAK.store(base, Ordering::SeqCst);
-    step();
-    (PEAK.load(Ordering::SeqCst) - base) as f64 / (1 << 20) as f64
 }
 
 /// Peak heap of one forward+backward per configuration, printed once before the timings.
