@@ -3,7 +3,7 @@
 //! Why: a training step allocates the same large tensors every step. glibc hands blocks of
 //! 32 MiB and more (and many smaller ones) back to the kernel on free, so every step pays a page
 //! fault per 4 KiB page again; on the project's VMs that costs about 0.45 ms per MiB, four times
-//! the cost of writing the memory. Keeping freed blocks of at least 256 KiB in a bounded cache
+//! the cost of writing the memory. Keeping freed blocks of at least 64 KiB in a bounded cache
 //! and handing them out again for requests of the same (rounded) size removes that cost.
 //!
 //! Libraries cannot choose the allocator; binaries opt in:
@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Requests smaller than this go straight to the system allocator.
-const MIN_CACHED: usize = 256 << 10;
+const MIN_CACHED: usize = 64 << 10;
 /// Large sizes are rounded up to a multiple of this, so near-equal requests share blocks.
 const GRANULE: usize = 64 << 10;
 /// Most blocks the cache holds at once (a fixed table: the allocator cannot allocate).
