@@ -35,22 +35,27 @@ fn memory_report() {
         let (x, k) = inputs(c, h, w);
         let r = Tensor::<f32>::normal(&[1, c, h, w], 0.0, 1.0, 3);
         report(&format!("local_conv2d C{c}_{h}x{w}"), &[&x, &k], || {
-            let tape = Tape::new();
-            let (xl, kl) = (tape.leaf(&x), tape.leaf(&k));
-            let loss = xl
-                .local_conv2d(&kl, 3, 1)
-                .unwrap()
-                .mul(&r)
-                .unwrap()
-                .sum()
-                .unwrap();
-            tape.backward(&loss).unwrap();
+            local_conv_step(&x, &k, &r);
         });
     }
     let (x, ks, kc, r) = peer_inputs();
     report("dyn filter C64_64x64_k3_Cout64", &[&x, &ks, &kc], || {
         peer_step(&x, &ks, &kc, &r);
     });
+}
+
+/// One forward+backward of `sum(local_conv2d(x, k) * r)`, gradients for x and k.
+fn local_conv_step(x: &Tensor<f32>, k: &Tensor<f32>, r: &Tensor<f32>) {
+    let tape = Tape::new();
+    let (xl, kl) = (tape.leaf(x), tape.leaf(k));
+    let loss = xl
+        .local_conv2d(&kl, 3, 1)
+        .unwrap()
+        .mul(r)
+        .unwrap()
+        .sum()
+        .unwrap();
+    tape.backward(&loss).unwrap();
 }
 
 /// local_conv2d's (C, H, W) at the four guide filter layers for a 360x640 input.
@@ -77,18 +82,7 @@ fn local_conv(cr: &mut Criterion) {
         });
         let r = Tensor::<f32>::normal(&[1, c, h, w], 0.0, 1.0, 3);
         g.bench_function(BenchmarkId::new("fwd+bwd", &id), |b| {
-            b.iter(|| {
-                let tape = Tape::new();
-                let (xl, kl) = (tape.leaf(&x), tape.leaf(&k));
-                let loss = xl
-                    .local_conv2d(&kl, 3, 1)
-                    .unwrap()
-                    .mul(&r)
-                    .unwrap()
-                    .sum()
-                    .unwrap();
-                tape.backward(&loss).unwrap()
-            })
+            b.iter(|| local_conv_step(&x, &k, &r))
         });
     }
     g.finish();
