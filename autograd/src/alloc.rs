@@ -7,9 +7,11 @@
 //! and handing them out again for requests of the same (rounded) size removes that cost.
 //!
 //! Libraries cannot choose the allocator; binaries opt in:
-//! ```ignore
+//! ```no_run
 //! #[global_allocator]
 //! static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(4 << 30);
+//!
+//! fn main() {}
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};

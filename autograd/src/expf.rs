@@ -17,13 +17,13 @@ pub fn exp_f32(x: f32) -> f32 {
     const ROUND: f32 = 12_582_912.0;
     // Beyond these, exp is 0 or +inf in f32 anyway; clamp keeps NaN a NaN.
     let xc = x.clamp(-104.0, 89.0);
-    let t = xc * LOG2E + ROUND;
+    let t = fma(xc, LOG2E, ROUND);
     let n = t - ROUND;
-    let r = (xc - n * LN2_HI) - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let r = fma(-n, LN2_LO, fma(-n, LN2_HI, xc));
+    // Horner's rule for the Taylor coefficients 1, 1, 1/2!, ..., 1/6!.
+    let p = [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0]
+        .iter()
+        .fold(1.0 / 720.0, |acc, &c| fma(acc, r, c));
     // The integer n, read from t's bits with integer ops (a float-to-int cast would not
     // vectorise: Rust's cast saturates and maps NaN to 0, lane by lane).
     let ni = t.to_bits().wrapping_sub(ROUND.to_bits()) as i32;
@@ -31,6 +31,17 @@ pub fn exp_f32(x: f32) -> f32 {
     let n2 = ni - n1;
     let pow2 = |k: i32| f32::from_bits(((k + 127) as u32) << 23);
     p * pow2(n1) * pow2(n2)
+}
+
+/// `a * b + c`, fused where the build targets FMA. Rust never contracts `a * b + c` by
+/// itself, and without FMA `mul_add` is a slow libm call, so the choice is made here.
+#[inline(always)]
+fn fma(a: f32, b: f32, c: f32) -> f32 {
+    if cfg!(target_feature = "fma") {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
 }
 
 #[cfg(test)]

@@ -235,3 +235,25 @@ fn f32_agrees_with_f64() {
     let (a, b) = (f(&x).unwrap(), g(&x.to_f32()).unwrap());
     assert!(b.to_f64().allclose(&a, 1e-6, 1e-7));
 }
+
+#[test]
+fn transposes_over_many_tiles_and_bands_match_the_index_formula() {
+    // 150 x 131 planes: several 64-wide tiles, ragged at both edges, in several parallel bands.
+    let x = tensor(&[2, 150, 131], 8);
+    let t = x.transpose(1, 2).unwrap();
+    let p = x.permute(&[2, 1, 0]).unwrap();
+    assert_eq!(
+        (t.shape(), p.shape()),
+        (&[2, 131, 150][..], &[131, 150, 2][..])
+    );
+    for b in 0..2 {
+        for i in 0..150 {
+            for j in 0..131 {
+                let v = at(&x, &[b, i, j]);
+                assert_eq!(at(&t, &[b, j, i]), v, "transpose at {:?}", (b, i, j));
+                assert_eq!(at(&p, &[j, i, b]), v, "permute at {:?}", (b, i, j));
+            }
+        }
+    }
+    assert_adjoint(|x| x.transpose(1, 2), &x);
+}

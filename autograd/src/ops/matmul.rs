@@ -1,6 +1,8 @@
 //! Matrix products through faer: (m,k)@(k,n) and batched (b,m,k)@(b,k,n), where either operand
 //! may be 2-D (shared by every batch entry), as `torch.matmul` for these ranks.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use crate::tape::record;
@@ -10,7 +12,8 @@ use crate::{Error, Float, Result, Tensor};
 /// sequentially, parallelised across the batch instead.
 const PARALLEL_GEMM_MIN: usize = 1 << 18;
 
-/// `c[bi] = op(a[bi]) @ op(b[bi])` for each batch entry, with a stride of 0 meaning "shared".
+/// `c[bi] = op(a[bi]) @ op(b[bi])` (or `+=` when `accumulate`) for each batch entry, with a
+/// stride of 0 meaning "shared".
 #[allow(clippy::too_many_arguments)]
 pub fn batched_gemm<T: Float>(
     c: &mut [T],
@@ -20,17 +23,71 @@ pub fn batched_gemm<T: Float>(
     b: &[T],
     b_t: bool,
     b_stride: usize,
+    dims: (usize, usize, usize, usize),
+    accumulate: bool,
+) {
+    // SAFETY: `c` is initialised, so whether or not the GEMMs read it, they read values.
+    let c = unsafe { &mut *(c as *mut [T] as *mut [MaybeUninit<T>]) };
+    gemm_batches(c, (a, a_t, a_stride), (b, b_t, b_stride), dims, accumulate);
+}
+
+/// `batched_gemm` into a new buffer, which is not zeroed first: faer's `Accum::Replace` writes
+/// every element of its destination without reading it (for a 1024^2 output, zeroing it cost
+/// a tenth of a 512^3 product).
+pub fn batched_gemm_new<T: Float>(
+    a: (&[T], bool, usize),
+    b: (&[T], bool, usize),
+    (batch, m, k, n): (usize, usize, usize, usize),
+) -> Vec<T> {
+    let len = batch * m * n;
+    if k == 0 {
+        return vec![T::ZERO; len];
+    }
+    let mut c = Vec::with_capacity(len);
+    gemm_batches(
+        &mut c.spare_capacity_mut()[..len],
+        a,
+        b,
+        (batch, m, k, n),
+        false,
+    );
+    // SAFETY: with `k > 0`, each GEMM wrote its whole (m x n) block, and the blocks cover `c`.
+    unsafe { c.set_len(len) };
+    c
+}
+
+/// The GEMMs of `batched_gemm` on a destination that may be uninitialised when `!accumulate`.
+fn gemm_batches<T: Float>(
+    c: &mut [MaybeUninit<T>],
+    (a, a_t, a_stride): (&[T], bool, usize),
+    (b, b_t, b_stride): (&[T], bool, usize),
     (batch, m, k, n): (usize, usize, usize, usize),
     accumulate: bool,
 ) {
     if m * n == 0 {
         return;
     }
+    debug_assert_eq!(c.len(), batch * m * n);
     let big = m * n * k >= PARALLEL_GEMM_MIN;
-    let one = |ci: &mut [T], bi: usize, par| {
+    let one = |ci: &mut [MaybeUninit<T>], bi: usize, par| {
         let ai = &a[bi * a_stride..bi * a_stride + m * k];
         let bb = &b[bi * b_stride..bi * b_stride + k * n];
-        T::gemm(ci, ai, a_t, bb, b_t, (m, k, n), T::ONE, accumulate, par);
+        let lhs = if a_t {
+            faer::MatRef::from_row_major_slice(ai, k, m).transpose()
+        } else {
+            faer::MatRef::from_row_major_slice(ai, m, k)
+        };
+        let rhs = if b_t {
+            faer::MatRef::from_row_major_slice(bb, n, k).transpose()
+        } else {
+            faer::MatRef::from_row_major_slice(bb, k, n)
+        };
+        // SAFETY: `ci` holds exactly m * n elements, row-major, borrowed mutably for this call;
+        // faer only reads it when accumulating, which callers do on initialised memory only.
+        let dst = unsafe {
+            faer::MatMut::from_raw_parts_mut(ci.as_mut_ptr().cast::<T>(), m, n, n as isize, 1)
+        };
+        T::gemm_view(dst, lhs, rhs, T::ONE, accumulate, par);
     };
     if big || batch == 1 {
         let par = if big {
@@ -101,17 +158,10 @@ impl<T: Float> Tensor<T> {
             if ba.is_some() { m * k } else { 0 },
             if bb.is_some() { k * n } else { 0 },
         );
-        let mut c = vec![T::ZERO; nb * m * n];
-        batched_gemm(
-            &mut c,
-            self.data(),
-            false,
-            sa,
-            other.data(),
-            false,
-            sb,
+        let c = batched_gemm_new(
+            (self.data(), false, sa),
+            (other.data(), false, sb),
             (nb, m, k, n),
-            false,
         );
         let shape = match batch {
             Some(b) => vec![b, m, n],
@@ -122,42 +172,22 @@ impl<T: Float> Tensor<T> {
         record("matmul", y, &[self, other], move |g, needs| {
             // dA = dC @ B^T, dB = A^T @ dC, summed over the batch for a shared operand.
             let ga = needs[0].then(|| {
-                let mut ga = vec![T::ZERO; a.numel()];
                 if sa == 0 {
+                    let mut ga = vec![T::ZERO; a.numel()];
                     gemm_sum_over_batch(&mut ga, &g, false, b.data(), true, (nb, m, n, k));
+                    ga
                 } else {
-                    batched_gemm(
-                        &mut ga,
-                        &g,
-                        false,
-                        m * n,
-                        b.data(),
-                        true,
-                        sb,
-                        (nb, m, n, k),
-                        false,
-                    );
+                    batched_gemm_new((&g, false, m * n), (b.data(), true, sb), (nb, m, n, k))
                 }
-                ga
             });
             let gb = needs[1].then(|| {
-                let mut gb = vec![T::ZERO; b.numel()];
                 if sb == 0 {
+                    let mut gb = vec![T::ZERO; b.numel()];
                     gemm_sum_over_batch(&mut gb, a.data(), true, &g, false, (nb, k, m, n));
+                    gb
                 } else {
-                    batched_gemm(
-                        &mut gb,
-                        a.data(),
-                        true,
-                        sa,
-                        &g,
-                        false,
-                        m * n,
-                        (nb, k, m, n),
-                        false,
-                    );
+                    batched_gemm_new((a.data(), true, sa), (&g, false, m * n), (nb, k, m, n))
                 }
-                gb
             });
             vec![ga, gb]
         })

@@ -19,6 +19,8 @@ pub mod shape;
 pub mod softmax;
 pub mod softmax_exp;
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 /// Tensors with at least this many elements are processed in parallel.
@@ -52,28 +54,100 @@ pub(crate) unsafe fn filled<U: Copy + Send + Sync>(
 }
 
 /// A buffer of `len` elements in planes of `plane`: each plane is zeroed by the task that then
-/// runs `f(index, plane)` on it, in parallel. Zeroing in the task, while the plane is about to
-/// be used, is cheaper than a zero-filled allocation (one more pass over memory, on one thread).
+/// runs `f(index, plane)` on it, in parallel over blocks of planes for large buffers. Zeroing
+/// in the task, while the plane is about to be used, is cheaper than a zero-filled allocation
+/// (one more pass over memory, on one thread); blocks of planes, not single planes, keep the
+/// scheduling cost small when planes are small (920 elements at 23x40).
 pub(crate) fn zeroed_planes<U: crate::Float>(
     len: usize,
     plane: usize,
     f: impl Fn(usize, &mut [U]) + Sync,
 ) -> Vec<U> {
+    rows_filled(len, plane, |i, p| {
+        let p = init_fill(p, U::ZERO);
+        f(i, p);
+        p
+    })
+}
+
+/// A buffer of `len` elements built row by row (rows of `row_len`, in parallel over blocks of
+/// rows for large buffers) without zeroing it first. `row(r, uninit)` initialises row `r` and
+/// returns it; it must hand back the very slice it was given (checked), which safe code can
+/// only do by writing every element (`write_copy_of_slice`, [`init_fill`], [`init_window`]).
+pub(crate) fn rows_filled<T: Copy + Send + Sync>(
+    len: usize,
+    row_len: usize,
+    row: impl for<'a> Fn(usize, &'a mut [MaybeUninit<T>]) -> &'a mut [T] + Sync,
+) -> Vec<T> {
     let mut out = Vec::with_capacity(len);
-    out.spare_capacity_mut()[..len]
-        .par_chunks_mut(plane.max(1))
-        .enumerate()
-        .for_each(|(i, p)| {
-            p.iter_mut().for_each(|e| {
-                e.write(U::ZERO);
+    if len == 0 || row_len == 0 {
+        return out;
+    }
+    assert!(
+        len.is_multiple_of(row_len),
+        "rows_filled: a bug in the caller"
+    );
+    let one = |r: usize, uninit: &mut [MaybeUninit<T>]| {
+        let (ptr, n) = (uninit.as_ptr() as *const T, uninit.len());
+        let init = row(r, uninit);
+        assert!(
+            std::ptr::eq(init.as_ptr(), ptr) && init.len() == n,
+            "rows_filled: the row closure returned another slice"
+        );
+    };
+    let spare = &mut out.spare_capacity_mut()[..len];
+    if len >= PARALLEL_MIN {
+        let rows_per_task = (CHUNK / row_len).max(1);
+        spare
+            .par_chunks_mut(row_len * rows_per_task)
+            .enumerate()
+            .for_each(|(t, block)| {
+                for (k, r) in block.chunks_mut(row_len).enumerate() {
+                    one(t * rows_per_task + k, r);
+                }
             });
-            // SAFETY: every element of `p` was written just above.
-            let p = unsafe { &mut *(p as *mut [std::mem::MaybeUninit<U>] as *mut [U]) };
-            f(i, p);
-        });
-    // SAFETY: the planes cover `[0, len)` and each was zeroed.
+    } else {
+        for (r, uninit) in spare.chunks_mut(row_len).enumerate() {
+            one(r, uninit);
+        }
+    }
+    // SAFETY: every row was returned initialised by `row` (the pointer and length were checked).
     unsafe { out.set_len(len) };
     out
+}
+
+/// Writes `value` to every element of `dst` and returns it initialised.
+pub(crate) fn init_fill<T: Copy>(dst: &mut [MaybeUninit<T>], value: T) -> &mut [T] {
+    dst.iter_mut().for_each(|e| {
+        e.write(value);
+    });
+    // SAFETY: every element was written just above.
+    unsafe { &mut *(dst as *mut [MaybeUninit<T>] as *mut [T]) }
+}
+
+/// Writes `next()` to the elements of `dst` in order and returns it initialised.
+pub(crate) fn init_with<T>(dst: &mut [MaybeUninit<T>], mut next: impl FnMut() -> T) -> &mut [T] {
+    dst.iter_mut().for_each(|e| {
+        e.write(next());
+    });
+    // SAFETY: every element was written just above.
+    unsafe { &mut *(dst as *mut [MaybeUninit<T>] as *mut [T]) }
+}
+
+/// Writes `src` at `dst[at..at + src.len()]` and `fill` around it, and returns `dst` initialised.
+pub(crate) fn init_window<'a, T: Copy>(
+    dst: &'a mut [MaybeUninit<T>],
+    at: usize,
+    src: &[T],
+    fill: T,
+) -> &'a mut [T] {
+    let (before, rest) = dst.split_at_mut(at);
+    let (window, after) = rest.split_at_mut(src.len());
+    init_fill(before, fill);
+    window.write_copy_of_slice(src);
+    init_fill(after, fill);
+    // SAFETY: the three parts, which cover `dst`, were all written just above.
+    unsafe { &mut *(dst as *mut [MaybeUninit<T>] as *mut [T]) }
 }
 
 /// `f` applied to every element, in parallel for large inputs.

@@ -1,7 +1,7 @@
 //! Reductions: sum and mean over everything or over chosen axes (with keepdim), max over an axis.
 
 use crate::ops::broadcast::{binary_kernel, sum_to_shape};
-use crate::ops::shape::fill_rows;
+use crate::ops::{init_fill, rows_filled};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -10,21 +10,19 @@ use crate::{Error, Float, Result, Tensor};
 /// as in PyTorch; parallel over the outer blocks for large inputs.
 pub fn max_kernel<T: Float>(x: &[T], (outer, n, inner): (usize, usize, usize)) -> Vec<T> {
     debug_assert_eq!(x.len(), outer * n * inner);
-    let mut out = vec![T::ZERO; outer * inner];
-    fill_rows(&mut out, inner, |o, best| {
+    rows_filled(outer * inner, inner, |o, best| {
         let block = &x[o * n * inner..(o + 1) * n * inner];
         if inner == 1 {
-            best[0] = lane_max(block);
-        } else {
-            best.copy_from_slice(&block[..inner]);
-            for row in block.chunks_exact(inner).skip(1) {
-                best.iter_mut()
-                    .zip(row)
-                    .for_each(|(b, &v)| *b = max_nan(*b, v));
-            }
+            return init_fill(best, lane_max(block));
         }
-    });
-    out
+        let best = best.write_copy_of_slice(&block[..inner]);
+        for row in block.chunks_exact(inner).skip(1) {
+            best.iter_mut()
+                .zip(row)
+                .for_each(|(b, &v)| *b = max_nan(*b, v));
+        }
+        best
+    })
 }
 
 /// `max(a, b)` where a NaN in `b` wins (a NaN in `a` stays, as `b > NaN` is false).
@@ -36,15 +34,22 @@ pub(crate) fn max_nan<T: Float>(a: T, b: T) -> T {
     }
 }
 
-/// The max of a non-empty slice with 16 independent lanes, so the compiler can vectorise it.
+/// The max of a non-empty slice with 16 independent lanes, so the compiler can vectorise it:
+/// a plain compare-and-select per lane, and NaNs counted aside (a NaN anywhere wins).
 pub(crate) fn lane_max<T: Float>(x: &[T]) -> T {
     const LANES: usize = 16;
     let mut acc = [x[0]; LANES];
+    let mut nan = [false; LANES];
     let mut chunks = x.chunks_exact(LANES);
     for c in &mut chunks {
         for i in 0..LANES {
-            acc[i] = max_nan(acc[i], c[i]);
+            let v = c[i];
+            acc[i] = if v > acc[i] { v } else { acc[i] };
+            nan[i] |= v.is_nan();
         }
+    }
+    if nan.contains(&true) {
+        return T::from_f64(f64::NAN);
     }
     let lanes = acc.iter().fold(x[0], |m, &v| max_nan(m, v));
     chunks.remainder().iter().fold(lanes, |m, &v| max_nan(m, v))

@@ -7,9 +7,11 @@
 //! reverses one. Each copies whole contiguous runs where it can and runs in parallel over
 //! blocks of output rows for large tensors.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
-use crate::ops::{CHUNK, PARALLEL_MIN};
+use crate::ops::{init_fill, init_window, init_with, rows_filled, CHUNK, PARALLEL_MIN};
 use crate::shape::{coalesce, normalize_axis, numel, strides};
 use crate::tape::record;
 use crate::{Error, Float, Result, Tensor};
@@ -50,17 +52,16 @@ pub fn window_copy<T: Copy + Send + Sync>(
     fill: T,
 ) -> Vec<T> {
     debug_assert!(src_shape.len() == dst_shape.len() && offset.len() == dst_shape.len());
-    let mut dst = vec![fill; numel(dst_shape)];
-    if dst.is_empty() || src.is_empty() {
-        return dst;
+    let len = numel(dst_shape);
+    if len == 0 || src.is_empty() {
+        return vec![fill; len];
     }
     // Trailing axes copied whole fold into one contiguous run; `j` is the last axis that is not.
     let Some(j) = (0..dst_shape.len())
         .rev()
         .find(|&a| src_shape[a] != dst_shape[a] || offset[a] != 0)
     else {
-        dst.copy_from_slice(src);
-        return dst;
+        return src.to_vec();
     };
     let inner = numel(&dst_shape[j + 1..]);
     let (dst_row, src_row) = (dst_shape[j] * inner, src_shape[j] * inner);
@@ -69,23 +70,23 @@ pub fn window_copy<T: Copy + Send + Sync>(
     let lo = shift.clamp(0, dst_row as isize) as usize;
     let hi = (src_row as isize + shift).clamp(0, dst_row as isize) as usize;
     let src_row_strides = strides(&src_shape[..j]);
-    fill_rows(&mut dst, dst_row, |r, out| {
+    rows_filled(len, dst_row, |r, out| {
         let mut rem = r;
         let mut src_r = 0;
         for a in (0..j).rev() {
             let c = (rem % dst_shape[a]) as isize - offset[a];
             rem /= dst_shape[a];
             if c < 0 || c >= src_shape[a] as isize {
-                return;
+                return init_fill(out, fill);
             }
             src_r += c as usize * src_row_strides[a];
         }
-        if lo < hi {
-            let start = (src_r * src_row) as isize + lo as isize - shift;
-            out[lo..hi].copy_from_slice(&src[start as usize..start as usize + (hi - lo)]);
+        if lo >= hi {
+            return init_fill(out, fill);
         }
-    });
-    dst
+        let start = ((src_r * src_row) as isize + lo as isize - shift) as usize;
+        init_window(out, lo, &src[start..start + (hi - lo)], fill)
+    })
 }
 
 /// The tensor of `shape` with its axes reordered: output axis `i` is input axis `perm[i]`.
@@ -96,24 +97,23 @@ pub fn permute_kernel<T: Float>(src: &[T], shape: &[usize], perm: &[usize]) -> V
     let (dims, sts) = coalesce(&out_shape, &[src_st, strides(&out_shape)]);
     let last = dims.len() - 1;
     let (inner, step) = (dims[last], sts[0][last]);
-    let mut out = vec![T::ZERO; src.len()];
     if step != 1 && last >= 1 && sts[0][last - 1] == 1 {
         // The source's contiguous axis is the output's second last: a batch of 2-D transposes,
         // done in tiles so that both sides stay in cache (a plain strided gather touches a new
         // cache line per element).
         let (rows, slab) = (dims[last - 1], dims[last - 1] * inner);
-        for (s, out_slab) in out.chunks_mut(slab).enumerate() {
+        let base = |s: usize| {
             let mut rem = s;
             let mut base = 0;
             for d in (0..last - 1).rev() {
                 base += (rem % dims[d]) * sts[0][d];
                 rem /= dims[d];
             }
-            transpose_tiles(&src[base..], out_slab, rows, inner, step);
-        }
-        return out;
+            base
+        };
+        return transpose_slabs(src, src.len() / slab.max(1), (rows, inner), step, base);
     }
-    fill_rows(&mut out, inner, |r, o| {
+    rows_filled(src.len(), inner, |r, o| {
         let mut rem = r;
         let mut base = 0;
         for d in (0..last).rev() {
@@ -121,64 +121,93 @@ pub fn permute_kernel<T: Float>(src: &[T], shape: &[usize], perm: &[usize]) -> V
             rem /= dims[d];
         }
         if step == 1 {
-            o.copy_from_slice(&src[base..base + inner]);
+            o.write_copy_of_slice(&src[base..base + inner])
         } else {
-            for (j, o) in o.iter_mut().enumerate() {
-                *o = src[base + j * step];
-            }
+            let mut j = base;
+            init_with(o, || {
+                let v = src[j];
+                j += step;
+                v
+            })
         }
-    });
+    })
+}
+
+/// `slabs` independent 2-D transposes: slab `s` of the output is `rows x cols` with
+/// `out[s][i * cols + j] = src[base(s) + i + j * step]`, in parallel over bands of output rows.
+fn transpose_slabs<T: Float>(
+    src: &[T],
+    slabs: usize,
+    (rows, cols): (usize, usize),
+    step: usize,
+    base: impl Fn(usize) -> usize + Sync,
+) -> Vec<T> {
+    let (slab, len) = (rows * cols, slabs * rows * cols);
+    let mut out = Vec::with_capacity(len);
+    if len == 0 {
+        return out;
+    }
+    let bands: Vec<(usize, usize, &mut [MaybeUninit<T>])> = out.spare_capacity_mut()[..len]
+        .chunks_mut(slab)
+        .enumerate()
+        .flat_map(|(s, slab)| {
+            slab.chunks_mut(TILE * cols)
+                .enumerate()
+                .map(move |(b, band)| (s, b * TILE, band))
+        })
+        .collect();
+    let run = |(s, i0, band): (usize, usize, &mut [MaybeUninit<T>])| {
+        transpose_band(&src[base(s)..], band, i0, cols, step)
+    };
+    if len >= PARALLEL_MIN {
+        bands.into_par_iter().for_each(run);
+    } else {
+        bands.into_iter().for_each(run);
+    }
+    // SAFETY: the bands cover every slab, and `transpose_band` writes every element of its band.
+    unsafe { out.set_len(len) };
     out
 }
 
-/// `out[i * cols + j] = src[i + j * step]` for a `rows x cols` output, in square tiles, in
-/// parallel over bands of output rows for large slabs.
-fn transpose_tiles<T: Float>(src: &[T], out: &mut [T], rows: usize, cols: usize, step: usize) {
-    const TILE: usize = 32;
-    let band = |b: usize, out: &mut [T]| {
-        let i0 = b * TILE;
-        let band_rows = out.len() / cols;
-        // Through a local tile, so that every output row is written as one contiguous run:
-        // writing column by column revisits lines a power-of-two stride apart, which all map
-        // to the same cache set and evict each other.
-        let mut tile = [T::ZERO; TILE * TILE];
-        for j0 in (0..cols).step_by(TILE) {
-            let width = TILE.min(cols - j0);
-            for jj in 0..width {
-                let at = i0 + (j0 + jj) * step;
-                tile[jj * TILE..jj * TILE + band_rows].copy_from_slice(&src[at..at + band_rows]);
-            }
-            for i in 0..band_rows {
-                let row = &mut out[i * cols + j0..i * cols + j0 + width];
-                for (jj, o) in row.iter_mut().enumerate() {
-                    *o = tile[jj * TILE + i];
-                }
-            }
+/// Side of the square tiles of a transpose (a tile of f64 is 32 KiB, within L1).
+const TILE: usize = 64;
+
+/// Output rows `i0..i0 + band.len() / cols` of a transpose, through a local tile: the source is
+/// read and the output written in contiguous runs (writing column by column would revisit lines
+/// a power-of-two stride apart, which map to one cache set and evict each other).
+fn transpose_band<T: Float>(
+    src: &[T],
+    band: &mut [MaybeUninit<T>],
+    i0: usize,
+    cols: usize,
+    step: usize,
+) {
+    let h = band.len() / cols;
+    let mut tile = [T::ZERO; TILE * TILE];
+    for j0 in (0..cols).step_by(TILE) {
+        let w = TILE.min(cols - j0);
+        for jj in 0..w {
+            let at = i0 + (j0 + jj) * step;
+            tile[jj * TILE..jj * TILE + h].copy_from_slice(&src[at..at + h]);
         }
-    };
-    if out.len() >= PARALLEL_MIN {
-        out.par_chunks_mut(TILE * cols)
-            .enumerate()
-            .for_each(|(b, o)| band(b, o));
-    } else {
-        for (b, o) in out.chunks_mut(TILE * cols).enumerate() {
-            band(b, o);
+        for i in 0..h {
+            let row = &mut band[i * cols + j0..i * cols + j0 + w];
+            for (jj, o) in row.iter_mut().enumerate() {
+                o.write(tile[jj * TILE + i]);
+            }
         }
     }
-    debug_assert_eq!(out.len(), rows * cols);
 }
 
 /// Reverses the middle axis of a tensor viewed as `(outer, n, inner)`.
 pub fn flip_kernel<T: Float>(src: &[T], outer: usize, n: usize, inner: usize) -> Vec<T> {
     debug_assert_eq!(src.len(), outer * n * inner);
-    let mut out = vec![T::ZERO; src.len()];
-    fill_rows(&mut out, n * inner, |o, row| {
-        let block = &src[o * n * inner..(o + 1) * n * inner];
-        for (k, dst) in row.chunks_mut(inner).enumerate() {
-            dst.copy_from_slice(&block[(n - 1 - k) * inner..(n - k) * inner]);
-        }
-    });
-    out
+    // Output row `o * n + k` is source row `o * n + (n - 1 - k)`.
+    rows_filled(src.len(), inner, |r, row| {
+        let (o, k) = (r / n, r % n);
+        let from = o * n + (n - 1 - k);
+        row.write_copy_of_slice(&src[from * inner..(from + 1) * inner])
+    })
 }
 
 /// Sizes before, along and after `axis`: the `(outer, n, inner)` view of a shape.

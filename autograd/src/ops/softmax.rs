@@ -7,6 +7,7 @@
 //! channels, `inner = H*W`) both stream through memory.
 
 use crate::ops::reduce::{lane_max, max_nan};
+use crate::ops::rows_filled;
 use crate::ops::shape::fill_rows;
 use crate::ops::softmax_exp::exp_shifted_sum;
 use crate::shape::{normalize_axis, numel};
@@ -21,25 +22,26 @@ pub fn softmax_kernel<T: Float>(
     log: bool,
 ) -> Vec<T> {
     debug_assert_eq!(x.len(), outer * n * inner);
-    let mut y = vec![T::ZERO; x.len()];
-    fill_rows(&mut y, n * inner, |o, out| {
+    rows_filled(x.len(), n * inner, |o, out| {
         let block = &x[o * n * inner..(o + 1) * n * inner];
+        // The row (or block) is in cache as it is written, so starting from a copy is cheap.
+        let out = out.write_copy_of_slice(block);
         if inner == 1 {
             softmax_row(block, out, log);
         } else {
             softmax_lanes(block, out, inner, log);
         }
-    });
-    y
+        out
+    })
 }
 
-/// One contiguous row (lane-parallel max and exp-sum, so both loops vectorise).
+/// One contiguous row, `y` holding a copy of `x` (lane-parallel max and exp-sum, so both loops
+/// vectorise).
 fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
     if x.is_empty() {
         return;
     }
     let max = lane_max(x);
-    y.copy_from_slice(x);
     let sum = exp_shifted_sum(y, max);
     if log {
         let shift = max + sum.ln();
