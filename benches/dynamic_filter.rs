@@ -44,18 +44,13 @@ fn memory_report() {
     });
 }
 
-/// One forward+backward of `sum(local_conv2d(x, k) * r)`, gradients for x and k.
+/// One forward+backward of `local_conv2d(x, k)` with the output gradient `r`, gradients for
+/// x and k: the work of PyTorch's `y.backward(r)`.
 fn local_conv_step(x: &Tensor<f32>, k: &Tensor<f32>, r: &Tensor<f32>) {
     let tape = Tape::new();
     let (xl, kl) = (tape.leaf(x), tape.leaf(k));
-    let loss = xl
-        .local_conv2d(&kl, 3, 1)
-        .unwrap()
-        .mul(r)
-        .unwrap()
-        .sum()
-        .unwrap();
-    tape.backward(&loss).unwrap();
+    let y = xl.local_conv2d(&kl, 3, 1).unwrap();
+    tape.backward_with(&y, r).unwrap();
 }
 
 /// local_conv2d's (C, H, W) at the four guide filter layers for a 360x640 input.
@@ -107,8 +102,7 @@ fn peer_step(x: &Tensor<f32>, ks: &Tensor<f32>, kc: &Tensor<f32>, r: &Tensor<f32
         .unwrap()
         .channel_mix(&kcl)
         .unwrap();
-    let loss = y.mul(r).unwrap().sum().unwrap();
-    tape.backward(&loss).unwrap();
+    tape.backward_with(&y, r).unwrap();
 }
 
 fn peer_dynamic_filter(cr: &mut Criterion) {
@@ -121,17 +115,7 @@ fn peer_dynamic_filter(cr: &mut Criterion) {
         b.iter(|| x.local_conv2d(&ks, 3, 1).unwrap().channel_mix(&kc).unwrap())
     });
     g.bench_function("C64_64x64_k3_Cout64/fwd+bwd", |b| {
-        b.iter(|| {
-            let tape = Tape::new();
-            let (xl, ksl, kcl) = (tape.leaf(&x), tape.leaf(&ks), tape.leaf(&kc));
-            let y = xl
-                .local_conv2d(&ksl, 3, 1)
-                .unwrap()
-                .channel_mix(&kcl)
-                .unwrap();
-            let loss = y.mul(&r).unwrap().sum().unwrap();
-            tape.backward(&loss).unwrap()
-        })
+        b.iter(|| peer_step(&x, &ks, &kc, &r))
     });
     g.finish();
 }

@@ -35,8 +35,7 @@ fn paper_step(f: &Tensor<f32>, alpha: &Tensor<f32>, r: &Tensor<f32>, mode: Rando
     let (fl, al) = (tape.leaf(f), tape.leaf(alpha));
     let o = random_walk(&fl, &fl, &fl, mode).unwrap();
     let out = o.mul(&al).unwrap().add(&fl).unwrap();
-    let loss = out.mul(r).unwrap().sum().unwrap();
-    let g = tape.backward(&loss).unwrap();
+    let g = tape.backward_with(&out, r).unwrap();
     assert!(g.get(&fl).is_some() && g.get(&al).is_some());
 }
 
@@ -44,13 +43,8 @@ fn paper_step(f: &Tensor<f32>, alpha: &Tensor<f32>, r: &Tensor<f32>, mode: Rando
 fn module_step(qkv: &[Tensor<f32>; 3], r: &Tensor<f32>, mode: RandomWalkMode) {
     let tape = Tape::new();
     let [q, k, v] = qkv.clone().map(|t| tape.leaf(&t));
-    let loss = random_walk(&q, &k, &v, mode)
-        .unwrap()
-        .mul(r)
-        .unwrap()
-        .sum()
-        .unwrap();
-    tape.backward(&loss).unwrap();
+    let out = random_walk(&q, &k, &v, mode).unwrap();
+    tape.backward_with(&out, r).unwrap();
 }
 
 fn module_inputs() -> [Tensor<f32>; 3] {

@@ -192,12 +192,6 @@ impl<T: Float> Tape<T> {
         root: &Tensor<T>,
         retain: &[&Tensor<T>],
     ) -> Result<Gradients<T>> {
-        let node = root.node.as_ref().ok_or_else(|| Error::Backward {
-            message: "the tensor is not recorded on a tape (no input requires a gradient)".into(),
-        })?;
-        if !node.on(self) {
-            return Err(Error::TapeMismatch { op: "backward" });
-        }
         if root.numel() != 1 {
             return Err(Error::Backward {
                 message: format!(
@@ -206,12 +200,40 @@ impl<T: Float> Tape<T> {
                 ),
             });
         }
+        self.run_backward(root, vec![T::ONE], retain)
+    }
+
+    /// Runs backward from a `root` of any shape whose gradient is `seed` (same shape): the
+    /// vector-Jacobian product, as PyTorch's `root.backward(seed)`.
+    pub fn backward_with(&self, root: &Tensor<T>, seed: &Tensor<T>) -> Result<Gradients<T>> {
+        if seed.shape() != root.shape() {
+            return Err(Error::ShapeMismatch {
+                op: "backward_with",
+                lhs: root.shape().to_vec(),
+                rhs: seed.shape().to_vec(),
+            });
+        }
+        self.run_backward(root, seed.data().to_vec(), &[])
+    }
+
+    fn run_backward(
+        &self,
+        root: &Tensor<T>,
+        seed: Vec<T>,
+        retain: &[&Tensor<T>],
+    ) -> Result<Gradients<T>> {
+        let node = root.node.as_ref().ok_or_else(|| Error::Backward {
+            message: "the tensor is not recorded on a tape (no input requires a gradient)".into(),
+        })?;
+        if !node.on(self) {
+            return Err(Error::TapeMismatch { op: "backward" });
+        }
         let mut s = self.lock();
         if node.generation != s.generation {
             return Err(Error::StaleTensor { op: "backward" });
         }
         let mut grads: Vec<Option<Vec<T>>> = (0..=node.id).map(|_| None).collect();
-        grads[node.id] = Some(vec![T::ONE]);
+        grads[node.id] = Some(seed);
         let mut leaves = HashMap::new();
         let retained: std::collections::HashSet<usize> = retain
             .iter()
@@ -388,6 +410,32 @@ mod tests {
         let y = x.mul(&x).unwrap().add(&x).unwrap().sum().unwrap();
         let g = tape.backward(&y).unwrap();
         assert_eq!(g.get(&x).unwrap().data(), &[3.0, -3.0]);
+    }
+
+    #[test]
+    fn backward_with_a_seed_is_the_gradient_of_the_seed_weighted_sum() {
+        let x = t(&[0.5, -1.0, 2.0, 0.25, 1.5, -0.75], &[2, 3]);
+        let seed = t(&[1.0, -2.0, 0.5, 3.0, 0.0, -1.5], &[2, 3]);
+        let f = |x: &Tensor<f64>| x.mul(x)?.softmax(1);
+        let tape = Tape::new();
+        let xl = tape.leaf(&x);
+        let vjp = tape.backward_with(&f(&xl).unwrap(), &seed).unwrap();
+        let tape2 = Tape::new();
+        let xl2 = tape2.leaf(&x);
+        let loss = f(&xl2).unwrap().mul(&seed).unwrap().sum().unwrap();
+        let want = tape2.backward(&loss).unwrap();
+        let (a, b) = (vjp.get(&xl).unwrap(), want.get(&xl2).unwrap());
+        assert!(
+            a.allclose(&b, 1e-14, 1e-15),
+            "{:?} vs {:?}",
+            a.data(),
+            b.data()
+        );
+        let y = f(&tape.leaf(&x)).unwrap();
+        assert!(matches!(
+            tape.backward_with(&y, &t(&[1.0; 3], &[3])),
+            Err(Error::ShapeMismatch { .. })
+        ));
     }
 
     #[test]

@@ -4,7 +4,8 @@ Runs on 2 threads in float32. For each op: the forward under no_grad, and forwar
 (`y.backward(g)` with a fixed random cotangent, gradients for every input), median and fastest
 of at least 10 timed calls after 3 warm-ups. Then, per op, the peak resident memory of one
 forward + backward measured in a fresh process (VmHWM after resetting it via clear_refs, minus
-the resident size once the inputs exist and one warm-up step has run).
+the resident size once the inputs exist and one warm-up step has run), with glibc's default
+heap retention and without it (see NO_RETENTION).
 
   python3 -m venv /tmp/torch-venv && /tmp/torch-venv/bin/pip install torch numpy
   /tmp/torch-venv/bin/python benches/compare/dynamic_ops.py [--memory-only | --time-only]
@@ -154,14 +155,27 @@ def memory_of(index):
     return name, (status_kib("VmHWM") - base) / 1024
 
 
+# glibc keeps freed blocks under its (dynamic, up to 32 MiB) mmap threshold in the heap, so a
+# second step reuses the first one's pages and its resident growth undercounts what it holds
+# live. With a fixed 64 KiB threshold every large block is mapped on allocation and unmapped
+# on free: resident growth is then the peak of live large blocks, the measure our counting
+# allocator reports for the Rust side.
+NO_RETENTION = {"MALLOC_MMAP_THRESHOLD_": "65536", "MALLOC_TRIM_THRESHOLD_": "0"}
+
+
 def run_memory():
     out = []
     for i in range(len(cases())):
-        res = subprocess.run([sys.executable, __file__, "--memory-case", str(i)],
-                             capture_output=True, text=True, check=True)
-        name, mib = json.loads(res.stdout.strip().splitlines()[-1])
-        print(f"peak-memory {name:45s} fwd+bwd {mib:8.1f} MiB", flush=True)
-        out.append((name, mib))
+        mibs = []
+        for extra in ({}, NO_RETENTION):
+            res = subprocess.run([sys.executable, __file__, "--memory-case", str(i)],
+                                 capture_output=True, text=True, check=True,
+                                 env={**os.environ, **extra})
+            name, mib = json.loads(res.stdout.strip().splitlines()[-1])
+            mibs.append(mib)
+        print(f"peak-memory {name:45s} fwd+bwd {mibs[0]:8.1f} MiB resident growth, "
+              f"{mibs[1]:8.1f} MiB live (no heap retention)", flush=True)
+        out.append((name, mibs))
     return out
 
 
