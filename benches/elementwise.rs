@@ -36,11 +36,13 @@ fn elementwise(c: &mut Criterion) {
     group.warm_up_time(std::time::Duration::from_millis(300));
     group.measurement_time(std::time::Duration::from_secs(2));
     // (name, bytes moved in units of 16 MiB, op)
-    let cases: [(&str, u64, Op); 12] = [
+    let cases: [(&str, u64, Op); 14] = [
         ("add", 3, |a, b, _| a.add(b).unwrap()),
         ("mul_broadcast_row", 2, |a, _, r| a.mul(r).unwrap()),
         ("exp", 2, |a, _, _| a.exp().unwrap()),
         ("relu", 2, |a, _, _| a.relu().unwrap()),
+        ("sigmoid", 2, |a, _, _| a.sigmoid().unwrap()),
+        ("log", 2, |_, b, _| b.log().unwrap()),
         ("sum_all", 1, |a, _, _| a.sum().unwrap()),
         ("sum_last_axis", 1, |a, _, _| {
             a.sum_axes(&[-1], false).unwrap()

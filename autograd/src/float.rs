@@ -39,6 +39,7 @@ pub trait Float:
     }
     /// For f32 the vectorisable polynomial of `expf` (within 2 ulp), for f64 libm's.
     fn exp(self) -> Self;
+    /// For f32 the vectorisable polynomial of `lnf` (within 1 ulp), for f64 libm's.
     fn ln(self) -> Self;
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
@@ -125,7 +126,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
 }
 
 macro_rules! impl_float {
-    ($t:ty, $descr:expr, $exp:expr) => {
+    ($t:ty, $descr:expr, $exp:expr, $ln:expr) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -145,7 +146,7 @@ macro_rules! impl_float {
             }
             #[inline]
             fn ln(self) -> Self {
-                <$t>::ln(self)
+                $ln(self)
             }
             #[inline]
             fn sqrt(self) -> Self {
@@ -226,5 +227,5 @@ macro_rules! impl_float {
     };
 }
 
-impl_float!(f32, "<f4", crate::expf::exp_f32);
-impl_float!(f64, "<f8", f64::exp);
+impl_float!(f32, "<f4", crate::expf::exp_f32, crate::lnf::ln_f32);
+impl_float!(f64, "<f8", f64::exp, f64::ln);

@@ -15,6 +15,7 @@ pub mod error;
 pub mod expf;
 pub mod float;
 pub mod gradcheck;
+pub mod lnf;
 pub mod npy;
 pub mod ops;
 pub mod shape;

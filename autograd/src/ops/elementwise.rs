@@ -114,10 +114,12 @@ fn sign<T: Float>(x: T) -> T {
 
 /// The logistic function, written to stay finite for large |x|.
 pub(crate) fn sigmoid<T: Float>(x: T) -> T {
+    // exp(-|x|) never overflows; one exponential and a select, so the loop vectorises.
+    let e = (-x.abs()).exp();
+    let s = T::ONE / (T::ONE + e);
     if x >= T::ZERO {
-        T::ONE / (T::ONE + (-x).exp())
+        s
     } else {
-        let e = x.exp();
-        e / (T::ONE + e)
+        e * s
     }
 }

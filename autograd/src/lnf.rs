@@ -1,0 +1,93 @@
+//! `ln` for f32 as a branch-free polynomial the compiler vectorises, as `expf` does for `exp`:
+//! libm's `logf` is an opaque scalar call. f64 keeps libm's `ln`.
+
+/// `ln(x)` to within 1 ulp for every positive normal or subnormal `x`; `ln(0) = -inf`,
+/// `ln(+inf) = +inf`, NaN for negative inputs and NaN.
+///
+/// `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`; with `f = m - 1` and `s = f / (2 + f)`,
+/// `ln(m) = 2 atanh(s) = 2 s (1 + s^2/3 + s^4/5 + ...)`, and `|s| < 0.172` makes five terms enough.
+#[inline(always)]
+pub fn ln_f32(x: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // Subnormals are scaled into the normal range first (exact), their exponent corrected.
+    let tiny = x < f32::MIN_POSITIVE;
+    let xs = if tiny { x * 8_388_608.0 } else { x };
+    let bits = xs.to_bits();
+    let mut e = ((bits >> 23) & 0xff) as i32 - 127 - if tiny { 23 } else { 0 };
+    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    if m > std::f32::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    // ln(1 + f) = 2 atanh(s) = 2s + s R with 2s = f - s f: the exact f leads, only the small
+    // correction s (f - R) carries rounding.
+    let f = m - 1.0;
+    let s = f / (2.0 + f);
+    let s2 = s * s;
+    let series = [2.0 / 7.0, 2.0 / 5.0, 2.0 / 3.0]
+        .iter()
+        .fold(2.0 / 9.0, |acc, &c| fma(acc, s2, c));
+    let ef = e as f32;
+    let ln_m = f - s * (f - s2 * series);
+    let r = fma(ef, LN2_HI, fma(ef, LN2_LO, ln_m));
+    let special = if x == 0.0 {
+        f32::NEG_INFINITY
+    } else if x < 0.0 || x.is_nan() {
+        f32::NAN
+    } else {
+        x // +inf
+    };
+    if x > 0.0 && x < f32::INFINITY {
+        r
+    } else {
+        special
+    }
+}
+
+/// `a * b + c`, fused where the build targets FMA (see `expf`).
+#[inline(always)]
+fn fma(a: f32, b: f32, c: f32) -> f32 {
+    if cfg!(target_feature = "fma") {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn within_one_ulp_of_the_exact_logarithm_from_subnormals_to_the_largest_float() {
+        let mut worst = 0.0f64;
+        let mut at = 0.0f32;
+        // Every 97th bit pattern of the positive finite floats (subnormals included).
+        for bits in (1u32..0x7f80_0000).step_by(97) {
+            let x = f32::from_bits(bits);
+            let want = (x as f64).ln();
+            let got = ln_f32(x) as f64;
+            // Relative error, in units of f32's epsilon at the result (ulp), near ln = 0 too.
+            let ulp = (want.abs().max(f32::MIN_POSITIVE as f64) as f32).to_bits();
+            let ulp = f32::from_bits(ulp + 1) as f64 - f32::from_bits(ulp) as f64;
+            let err = (got - want).abs() / ulp;
+            if err > worst {
+                (worst, at) = (err, x);
+            }
+        }
+        assert!(worst <= 1.0, "worst error {worst} ulp at {at:e}");
+    }
+
+    #[test]
+    fn edges_zero_infinity_negative_and_nan() {
+        assert_eq!(ln_f32(1.0), 0.0);
+        assert_eq!(ln_f32(0.0), f32::NEG_INFINITY);
+        assert_eq!(ln_f32(-0.0), f32::NEG_INFINITY);
+        assert_eq!(ln_f32(f32::INFINITY), f32::INFINITY);
+        assert!(ln_f32(-1.0).is_nan() && ln_f32(f32::NAN).is_nan());
+        assert!(ln_f32(f32::NEG_INFINITY).is_nan());
+        assert!((ln_f32(std::f32::consts::E) - 1.0).abs() <= f32::EPSILON);
+        assert!((ln_f32(f32::MAX) as f64 - (f32::MAX as f64).ln()).abs() < 1e-5);
+    }
+}
