@@ -426,7 +426,7 @@ mod tests {
         let want = tape2.backward(&loss).unwrap();
         let (a, b) = (vjp.get(&xl).unwrap(), want.get(&xl2).unwrap());
         assert!(
-            a.allclose(&b, 1e-14, 1e-15),
+            a.allclose(b, 1e-14, 1e-15),
             "{:?} vs {:?}",
             a.data(),
             b.data()
