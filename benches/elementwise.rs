@@ -26,17 +26,9 @@ fn two_threads() {
 
 type Op = fn(&Tensor<f32>, &Tensor<f32>, &Tensor<f32>) -> Tensor<f32>;
 
-fn elementwise(c: &mut Criterion) {
-    two_threads();
-    let a = Tensor::<f32>::uniform(&[ROWS, COLS], -1.0, 1.0, 1);
-    let b = Tensor::<f32>::uniform(&[ROWS, COLS], 0.5, 1.5, 2);
-    let row = Tensor::<f32>::uniform(&[1, COLS], 0.5, 1.5, 3);
-    let mut group = c.benchmark_group("elementwise_f32_16MiB");
-    group.sample_size(20);
-    group.warm_up_time(std::time::Duration::from_millis(300));
-    group.measurement_time(std::time::Duration::from_secs(2));
-    // (name, bytes moved in units of 16 MiB, op)
-    let cases: [(&str, u64, Op); 14] = [
+/// (name, bytes moved in units of 16 MiB, op)
+fn cases() -> [(&'static str, u64, Op); 14] {
+    [
         ("add", 3, |a, b, _| a.add(b).unwrap()),
         ("mul_broadcast_row", 2, |a, _, r| a.mul(r).unwrap()),
         ("exp", 2, |a, _, _| a.exp().unwrap()),
@@ -59,13 +51,80 @@ fn elementwise(c: &mut Criterion) {
         ("pad", 2, |a, _, _| {
             a.pad_constant(&[(1, 1), (1, 1)], 0.0).unwrap()
         }),
-    ];
-    for (name, units, op) in cases {
+    ]
+}
+
+fn operands() -> (Tensor<f32>, Tensor<f32>, Tensor<f32>) {
+    (
+        Tensor::<f32>::uniform(&[ROWS, COLS], -1.0, 1.0, 1),
+        Tensor::<f32>::uniform(&[ROWS, COLS], 0.5, 1.5, 2),
+        Tensor::<f32>::uniform(&[1, COLS], 0.5, 1.5, 3),
+    )
+}
+
+fn elementwise(c: &mut Criterion) {
+    two_threads();
+    let (a, b, row) = operands();
+    let mut group = c.benchmark_group("elementwise_f32_16MiB");
+    group.sample_size(20);
+    group.warm_up_time(std::time::Duration::from_millis(300));
+    group.measurement_time(std::time::Duration::from_secs(2));
+    for (name, units, op) in cases() {
         group.throughput(Throughput::Bytes(units * MIB16));
         group.bench_function(name, |bench| bench.iter(|| op(&a, &b, &row)));
     }
     group.finish();
 }
 
-criterion_group!(benches, elementwise);
+/// Each op against a parallel copy of 16 MiB (32 MiB moved: the machine's streaming speed, on
+/// the same threads), in alternation A B A B ..., so that the shared machine's noise falls on
+/// both alike: `cargo bench --bench elementwise -- interleaved` prints one line per op.
+fn interleaved(c: &mut Criterion) {
+    if !std::env::args().any(|a| a == "interleaved") {
+        return;
+    }
+    two_threads();
+    let _ = c;
+    let (a, b, row) = operands();
+    let mut dst = vec![0.0f32; N];
+    let mut copy = || {
+        use rayon::prelude::*;
+        dst.par_chunks_mut(1 << 16)
+            .zip(a.data().par_chunks(1 << 16))
+            .for_each(|(d, s)| d.copy_from_slice(s));
+    };
+    let time = |f: &mut dyn FnMut()| {
+        let t = std::time::Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    };
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    for (name, units, op) in cases() {
+        let (mut ours, mut reference) = (Vec::new(), Vec::new());
+        for r in 0..103 {
+            let x = time(&mut || {
+                std::hint::black_box(op(&a, &b, &row));
+            });
+            let y = time(&mut copy);
+            if r >= 3 {
+                ours.push(x);
+                reference.push(y);
+            }
+        }
+        let (t, tc) = (median(&mut ours), median(&mut reference));
+        let gbs = |bytes: f64, s: f64| bytes / s / 1e9;
+        println!(
+            "interleaved {name}: {:.3} ms, {:.1} GB/s; copy {:.1} GB/s; {:.2} of copy speed",
+            t * 1e3,
+            gbs((units * MIB16) as f64, t),
+            gbs((2 * MIB16) as f64, tc),
+            gbs((units * MIB16) as f64, t) / gbs((2 * MIB16) as f64, tc)
+        );
+    }
+}
+
+criterion_group!(benches, interleaved, elementwise);
 criterion_main!(benches);
