@@ -5,6 +5,12 @@
 #[path = "common/conv_shapes.rs"]
 mod conv_shapes;
 
+/// As in the training binaries and the other benches: freed large blocks are reused, so an
+/// op's output costs no fresh page faults. PyTorch gets the same from glibc, which reuses
+/// freed heap blocks under its 32 MiB mmap threshold.
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(1 << 30);
+
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 fn bench_conv_family(c: &mut Criterion) {

@@ -6,13 +6,20 @@
 #[path = "common/conv_shapes.rs"]
 mod conv_shapes;
 
+/// As in the training binaries and the other benches: freed large blocks are reused, so an
+/// op's output costs no fresh page faults. PyTorch gets the same from glibc, which reuses
+/// freed heap blocks under its 32 MiB mmap threshold.
+#[global_allocator]
+static ALLOC: autograd::RecyclingAlloc = autograd::RecyclingAlloc::new(1 << 30);
+
 use std::time::{Duration, Instant};
 
 use conv_shapes::{cases, Op};
 
-/// Median milliseconds of `f`: 3 warm-up calls, then at least 10 timed calls and at most 200,
-/// up to about one second of total time.
-fn median_ms(mut f: impl FnMut()) -> f64 {
+/// Median and minimum milliseconds of `f`: 3 warm-up calls, then at least 10 timed calls and
+/// at most 200, up to about one second of total time. (The minimum helps A/B runs on a busy
+/// machine; the comparison table uses the median.)
+fn median_ms(mut f: impl FnMut()) -> (f64, f64) {
     for _ in 0..3 {
         f();
     }
@@ -24,7 +31,7 @@ fn median_ms(mut f: impl FnMut()) -> f64 {
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    (times[times.len() / 2], times[0])
 }
 
 fn main() {
@@ -37,17 +44,17 @@ fn main() {
             continue;
         }
         let inputs = case.inputs();
-        let fwd = median_ms(|| {
+        let (fwd, fwd_min) = median_ms(|| {
             std::hint::black_box(case.forward(&inputs.x, &inputs.w, &inputs.beta));
         });
-        let fwd_bwd = median_ms(|| case.forward_backward(&inputs));
+        let (fwd_bwd, fwd_bwd_min) = median_ms(|| case.forward_backward(&inputs));
         let (kind, stride, padding, output_padding) = match case.op {
             Op::Conv(p) => ("conv", p.stride.0, p.padding.0, 0),
             Op::ConvT(p) => ("convt", p.stride.0, p.padding.0, p.output_padding.0),
             Op::BatchNorm => ("bn", 0, 0, 0),
         };
         println!(
-            "{{\"name\": \"{}\", \"group\": \"{}\", \"op\": \"{kind}\", \"x\": {:?}, \"w\": {:?}, \"stride\": {stride}, \"padding\": {padding}, \"output_padding\": {output_padding}, \"flops\": {}, \"fwd_ms\": {fwd:.4}, \"fwd_bwd_ms\": {fwd_bwd:.4}}}",
+            "{{\"name\": \"{}\", \"group\": \"{}\", \"op\": \"{kind}\", \"x\": {:?}, \"w\": {:?}, \"stride\": {stride}, \"padding\": {padding}, \"output_padding\": {output_padding}, \"flops\": {}, \"fwd_ms\": {fwd:.4}, \"fwd_bwd_ms\": {fwd_bwd:.4}, \"fwd_min_ms\": {fwd_min:.4}, \"fwd_bwd_min_ms\": {fwd_bwd_min:.4}}}",
             case.name, case.group, case.x, case.w, case.flops()
         );
     }

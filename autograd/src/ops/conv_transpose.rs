@@ -2,11 +2,12 @@
 //!
 //! A transposed conv is the adjoint of the conv2d that maps its output back to its input with
 //! the same weight, so it runs on the conv kernels with input and output swapped: forward is the
-//! conv input gradient (GEMM + col2im), its input gradient is the conv forward (im2col + GEMM).
+//! conv input gradient, its input gradient is the conv forward (im2col + GEMM), and its weight
+//! gradient shares that im2col.
 
 use crate::ops::conv::{
-    channel_sums, check_bias, check_hyper, conv_forward, conv_input_grad, conv_transpose_out_len,
-    conv_weight_grad, ConvGeometry,
+    channel_sums, check_bias, check_hyper, conv_forward, conv_forward_and_weight_grad,
+    conv_input_grad, conv_transpose_out_len, conv_weight_grad, ConvGeometry,
 };
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -134,8 +135,17 @@ impl<T: Float> Tensor<T> {
         }
         let (x, w) = (self.detach(), weight.detach());
         record("conv_transpose2d", y, &inputs, move |gy, needs| {
-            let dx = needs[0].then(|| conv_forward(&gy, w.data(), None, &g));
-            let dw = needs[1].then(|| conv_weight_grad(&gy, x.data(), &g));
+            // Both gradients read the column matrix of the large `gy`: build it once.
+            let (dx, dw) = match (needs[0], needs[1]) {
+                (true, true) => {
+                    let (dx, dw) = conv_forward_and_weight_grad(&gy, w.data(), x.data(), &g);
+                    (Some(dx), Some(dw))
+                }
+                (dx, dw) => (
+                    dx.then(|| conv_forward(&gy, w.data(), None, &g)),
+                    dw.then(|| conv_weight_grad(&gy, x.data(), &g)),
+                ),
+            };
             let mut grads = vec![dx, dw];
             if needs.len() == 3 {
                 grads.push(needs[2].then(|| channel_sums(&gy, g.batch, g.c_in, g.in_plane())));

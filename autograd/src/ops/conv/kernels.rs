@@ -1,8 +1,8 @@
-//! The three GEMM kernels of a convolution on raw NCHW slices:
-//! - `conv_forward`: `y = W * x` (im2col + GEMM), the conv2d forward;
-//! - `conv_input_grad`: `dx = W^T * dy` (GEMM + col2im), the conv2d input gradient and the
-//!   transposed-conv forward;
-//! - `conv_weight_grad`: `dW = dy * col(x)^T`, summed over the batch.
+//! The im2col + GEMM kernels of a convolution on raw NCHW slices (the input gradient, which
+//! also uses them, is in `input_grad.rs`):
+//! - `conv_forward`: `y = W * x`, the conv2d forward;
+//! - `conv_weight_grad`: `dW = dy * col(x)^T`, summed over the batch;
+//! - `conv_forward_and_weight_grad`: both from one im2col, the transposed-conv backward.
 //!
 //! Work is cut into bands of output rows. Rayon runs the bands in parallel; each band runs
 //! sequential faer GEMMs on chunks small enough to keep the column matrix in L2, in a workspace
@@ -11,13 +11,14 @@
 
 use rayon::prelude::*;
 
+use super::direct;
 use super::geometry::ConvGeometry;
-use super::im2col::{col2im, im2col};
+use super::im2col::im2col;
 use super::pointwise;
 use crate::Float;
 
 /// Bands per image aimed at: enough to balance two phases over the threads.
-fn bands_per_image(g: &ConvGeometry) -> usize {
+pub(super) fn bands_per_image(g: &ConvGeometry) -> usize {
     (4 * rayon::current_num_threads()).div_ceil(g.batch).max(1)
 }
 
@@ -30,7 +31,7 @@ fn task_rows(g: &ConvGeometry) -> usize {
 /// Splits `buf` (planes of `plane` elements, `channels` per image) into one list of row bands
 /// per task: `bands[t] = (image, lo, hi)` asks for rows `[lo, hi)` of every plane of that image.
 /// Bands of one image must be sorted and disjoint.
-fn split_bands<'a, T>(
+pub(super) fn split_bands<'a, T>(
     buf: &'a mut [T],
     plane: usize,
     channels: usize,
@@ -61,7 +62,7 @@ fn split_bands<'a, T>(
 
 /// The rows `[start, start + len)` of `count` consecutive planes of `src` as a (count x len)
 /// matrix view with the planes' stride: no copy.
-fn plane_rows<T: Float>(
+pub(super) fn plane_rows<T: Float>(
     src: &[T],
     plane: usize,
     count: usize,
@@ -93,122 +94,161 @@ pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeom
     if pointwise::is_pointwise(g) {
         return pointwise::forward(x, w, bias, g);
     }
-    let (plane, wo) = (g.out_plane(), g.out_hw.1);
-    let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
+    if let Some(y) = direct::try_forward(x, w, bias, g) {
+        return y;
+    }
+    forward_tasks(x, w, bias, None, g).0
+}
+
+/// `(conv_forward(x, w), conv_weight_grad(x, dy))` with one im2col of `x` feeding both GEMMs:
+/// the backward of a transposed conv, whose input gradient and weight gradient both read the
+/// column matrix of the (large) output gradient.
+pub fn conv_forward_and_weight_grad<T: Float>(
+    x: &[T],
+    w: &[T],
+    dy: &[T],
+    g: &ConvGeometry,
+) -> (Vec<T>, Vec<T>) {
+    debug_assert_eq!(
+        (x.len(), w.len(), dy.len()),
+        (g.x_len(), g.w_len(), g.y_len())
+    );
+    if pointwise::is_pointwise(g) {
+        return (
+            pointwise::forward(x, w, None, g),
+            pointwise::weight_grad(x, dy, g),
+        );
+    }
+    let (y, dw) = forward_tasks(x, w, None, Some(dy), g);
+    (y, dw.unwrap_or_else(|| vec![T::ZERO; g.w_len()]))
+}
+
+/// The forward's parallel tasks; with `dy`, each chunk's column matrix also feeds the weight
+/// gradient `dy * col^T`, summed over the tasks.
+fn forward_tasks<T: Float>(
+    x: &[T],
+    w: &[T],
+    bias: Option<&[T]>,
+    dy: Option<&[T]>,
+    g: &ConvGeometry,
+) -> (Vec<T>, Option<Vec<T>>) {
+    let kk = g.col_rows();
     let len = g.y_len();
     let mut y: Vec<T> = Vec::with_capacity(len);
     let bands = Bands(y.as_mut_ptr());
+    let dw_len = if dy.is_some() { g.w_len() } else { 0 };
     let tasks = g.row_tasks(task_rows(g));
-    tasks
+    let dw = tasks
         .par_iter()
-        .for_each_init(Vec::new, |col, &(b, r0, r1)| {
-            let n = (r1 - r0) * wo;
-            col.resize(kk * n, T::ZERO);
-            for grp in 0..g.groups {
-                let xg = &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
-                im2col(col, xg, g, (r0, r1));
-                let first = (b * g.c_out + grp * cout_g) * plane + r0 * wo;
-                for co in 0..cout_g {
-                    let v = bias.map_or(T::ZERO, |bias| bias[grp * cout_g + co]);
-                    // SAFETY: rows [r0, r1) of plane (b, grp * cout_g + co) lie inside `y`'s
-                    // capacity and belong to this task alone; they are written before being read.
-                    let row = unsafe {
-                        std::slice::from_raw_parts_mut(
-                            bands
-                                .base()
-                                .add(first + co * plane)
-                                .cast::<std::mem::MaybeUninit<T>>(),
-                            n,
-                        )
-                    };
-                    row.iter_mut().for_each(|e| {
-                        e.write(v);
-                    });
+        .fold(
+            || (vec![T::ZERO; dw_len], Vec::new()),
+            |(mut dw, mut col), &(b, r0, r1)| {
+                col.resize(kk * (r1 - r0) * g.out_hw.1, T::ZERO);
+                for grp in 0..g.groups {
+                    let xg = group_planes(x, g, b, grp);
+                    im2col(&mut col, xg, g, (r0, r1));
+                    // SAFETY: tasks are disjoint row bands of `y`, written once each.
+                    unsafe { forward_gemm(bands, &col, w, bias, g, (b, grp), (r0, r1)) };
+                    if let Some(dy) = dy {
+                        weight_grad_gemm(&mut dw, &col, dy, g, (b, grp), (r0, r1));
+                    }
                 }
-                // SAFETY: the view covers exactly the rows just initialised (cout_g rows of n
-                // elements, `plane` apart), which no other task touches.
-                let dst = unsafe {
-                    faer::MatMut::from_raw_parts_mut(
-                        bands.base().add(first),
-                        cout_g,
-                        n,
-                        plane as isize,
-                        1isize,
-                    )
-                };
-                let wg = faer::MatRef::from_row_major_slice(
-                    &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
-                    cout_g,
-                    kk,
-                );
-                let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
-                T::gemm_view(dst, wg, colm, T::ONE, true, faer::Par::Seq);
-            }
-        });
+                (dw, col)
+            },
+        )
+        .map(|(dw, _)| dw)
+        .reduce_with(add_into);
     // SAFETY: the tasks cover every (image, plane, row) once and initialised all of it.
     unsafe { y.set_len(len) };
-    y
+    (y, dy.and(dw))
 }
 
-/// `dx = conv^T(dy, w)`: the input gradient of `conv_forward`, also the transposed-conv forward.
-pub fn conv_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> {
-    debug_assert_eq!((dy.len(), w.len()), (g.y_len(), g.w_len()));
-    if pointwise::is_pointwise(g) {
-        return pointwise::input_grad(dy, w, g);
+/// The `C_in/g` input planes of image `b`, group `grp`.
+fn group_planes<'a, T>(x: &'a [T], g: &ConvGeometry, b: usize, grp: usize) -> &'a [T] {
+    let cin_g = g.cin_g();
+    &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()]
+}
+
+/// The weights of group `grp` as a `(C_out/g x taps)` matrix.
+fn group_weights<'a, T: Float>(w: &'a [T], g: &ConvGeometry, grp: usize) -> faer::MatRef<'a, T> {
+    let (kk, cout_g) = (g.col_rows(), g.cout_g());
+    faer::MatRef::from_row_major_slice(&w[grp * cout_g * kk..(grp + 1) * cout_g * kk], cout_g, kk)
+}
+
+/// Initialises output rows `[r0, r1)` of the planes of group `grp` of image `b` with the bias and
+/// adds `W_g @ col` to them, written in place through a strided view.
+///
+/// # Safety
+/// No other thread may touch those rows of `y` meanwhile.
+unsafe fn forward_gemm<T: Float>(
+    y: Bands<T>,
+    col: &[T],
+    w: &[T],
+    bias: Option<&[T]>,
+    g: &ConvGeometry,
+    (b, grp): (usize, usize),
+    (r0, r1): (usize, usize),
+) {
+    let (plane, wo, kk, cout_g) = (g.out_plane(), g.out_hw.1, g.col_rows(), g.cout_g());
+    let n = (r1 - r0) * wo;
+    let first = (b * g.c_out + grp * cout_g) * plane + r0 * wo;
+    for co in 0..cout_g {
+        let v = bias.map_or(T::ZERO, |bias| bias[grp * cout_g + co]);
+        // SAFETY: rows [r0, r1) of plane (b, grp * cout_g + co) lie inside `y`'s capacity and
+        // belong to the caller alone; they are written before being read.
+        let row = unsafe {
+            std::slice::from_raw_parts_mut(
+                y.base()
+                    .add(first + co * plane)
+                    .cast::<std::mem::MaybeUninit<T>>(),
+                n,
+            )
+        };
+        row.iter_mut().for_each(|e| {
+            e.write(v);
+        });
     }
-    let mut dx = vec![T::ZERO; g.x_len()];
-    let (wi, wo) = (g.in_hw.1, g.out_hw.1);
-    let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
-    // Bands of output rows scatter into overlapping input rows, so bands run in two phases
-    // (even, then odd bands); this many rows make bands two apart disjoint.
-    let reach = g.dilation.0 * (g.kernel.0 - 1) + 1;
-    let min_rows = reach.div_ceil(g.stride.0);
-    let rows = g.out_hw.0.div_ceil(bands_per_image(g)).max(min_rows);
-    let chunk = g.chunk_rows().min(rows);
-    let tasks = g.row_tasks(rows);
-    for phase in 0..2 {
-        let mine: Vec<(usize, usize, usize)> = tasks
-            .iter()
-            .copied()
-            .filter(|&(_, r0, _)| (r0 / rows) % 2 == phase)
-            .collect();
-        let in_bands: Vec<(usize, usize, usize)> = mine
-            .iter()
-            .map(|&(b, r0, r1)| {
-                let (lo, hi) = g.input_rows(r0, r1);
-                (b, lo, hi)
-            })
-            .collect();
-        let outs = split_bands(&mut dx, g.in_plane(), g.c_in, wi, &in_bands);
-        outs.into_par_iter()
-            .zip(&mine)
-            .zip(&in_bands)
-            .for_each_init(
-                Vec::new,
-                |dcol, ((mut slices, &(b, r0, r1)), &(_, band_lo, _))| {
-                    for c0 in (r0..r1).step_by(chunk) {
-                        let c1 = (c0 + chunk).min(r1);
-                        let n = (c1 - c0) * wo;
-                        dcol.resize(kk * n, T::ZERO);
-                        for grp in 0..g.groups {
-                            let first = (b * g.c_out + grp * cout_g) * g.out_plane() + c0 * wo;
-                            let dyg = plane_rows(dy, g.out_plane(), cout_g, (first, n));
-                            let wg = faer::MatRef::from_row_major_slice(
-                                &w[grp * cout_g * kk..(grp + 1) * cout_g * kk],
-                                cout_g,
-                                kk,
-                            );
-                            let dst =
-                                faer::MatMut::from_row_major_slice_mut(&mut dcol[..kk * n], kk, n);
-                            T::gemm_view(dst, wg.transpose(), dyg, T::ONE, false, faer::Par::Seq);
-                            let planes = &mut slices[grp * cin_g..(grp + 1) * cin_g];
-                            col2im(dcol, planes, band_lo, g, (c0, c1));
-                        }
-                    }
-                },
-            );
-    }
-    dx
+    // SAFETY: the view covers exactly the rows just initialised (cout_g rows of n elements,
+    // `plane` apart), which no other thread touches.
+    let dst = unsafe {
+        faer::MatMut::from_raw_parts_mut(y.base().add(first), cout_g, n, plane as isize, 1isize)
+    };
+    let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
+    T::gemm_view(
+        dst,
+        group_weights(w, g, grp),
+        colm,
+        T::ONE,
+        true,
+        faer::Par::Seq,
+    );
+}
+
+/// `dW_g += dy_rows * col^T` for output rows `[r0, r1)` of group `grp` of image `b`.
+fn weight_grad_gemm<T: Float>(
+    dw: &mut [T],
+    col: &[T],
+    dy: &[T],
+    g: &ConvGeometry,
+    (b, grp): (usize, usize),
+    (r0, r1): (usize, usize),
+) {
+    let (wo, kk, cout_g) = (g.out_hw.1, g.col_rows(), g.cout_g());
+    let n = (r1 - r0) * wo;
+    let first = (b * g.c_out + grp * cout_g) * g.out_plane() + r0 * wo;
+    let dyg = plane_rows(dy, g.out_plane(), cout_g, (first, n));
+    let dwg = faer::MatMut::from_row_major_slice_mut(
+        &mut dw[grp * cout_g * kk..(grp + 1) * cout_g * kk],
+        cout_g,
+        kk,
+    );
+    let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
+    T::gemm_view(dwg, dyg, colm.transpose(), T::ONE, true, faer::Par::Seq);
+}
+
+fn add_into<T: Float>(mut a: Vec<T>, b: Vec<T>) -> Vec<T> {
+    a.iter_mut().zip(&b).for_each(|(a, b)| *a += *b);
+    a
 }
 
 /// `dW = sum over the batch of dy * col(x)^T`: the weight gradient of `conv_forward`.
@@ -217,38 +257,23 @@ pub fn conv_weight_grad<T: Float>(x: &[T], dy: &[T], g: &ConvGeometry) -> Vec<T>
     if pointwise::is_pointwise(g) {
         return pointwise::weight_grad(x, dy, g);
     }
-    let wo = g.out_hw.1;
-    let (kk, cin_g, cout_g) = (g.col_rows(), g.cin_g(), g.cout_g());
+    let kk = g.col_rows();
     let tasks = g.row_tasks(task_rows(g));
     tasks
         .par_iter()
         .fold(
             || (vec![T::ZERO; g.w_len()], Vec::new()),
             |(mut dw, mut col), &(b, r0, r1)| {
-                let n = (r1 - r0) * wo;
-                col.resize(kk * n, T::ZERO);
+                col.resize(kk * (r1 - r0) * g.out_hw.1, T::ZERO);
                 for grp in 0..g.groups {
-                    let xg =
-                        &x[(b * g.c_in + grp * cin_g) * g.in_plane()..][..cin_g * g.in_plane()];
-                    im2col(&mut col, xg, g, (r0, r1));
-                    let first = (b * g.c_out + grp * cout_g) * g.out_plane() + r0 * wo;
-                    let dyg = plane_rows(dy, g.out_plane(), cout_g, (first, n));
-                    let dwg = faer::MatMut::from_row_major_slice_mut(
-                        &mut dw[grp * cout_g * kk..(grp + 1) * cout_g * kk],
-                        cout_g,
-                        kk,
-                    );
-                    let colm = faer::MatRef::from_row_major_slice(&col[..kk * n], kk, n);
-                    T::gemm_view(dwg, dyg, colm.transpose(), T::ONE, true, faer::Par::Seq);
+                    im2col(&mut col, group_planes(x, g, b, grp), g, (r0, r1));
+                    weight_grad_gemm(&mut dw, &col, dy, g, (b, grp), (r0, r1));
                 }
                 (dw, col)
             },
         )
         .map(|(dw, _)| dw)
-        .reduce_with(|mut a, b| {
-            a.iter_mut().zip(&b).for_each(|(a, b)| *a += *b);
-            a
-        })
+        .reduce_with(add_into)
         .unwrap_or_else(|| vec![T::ZERO; g.w_len()])
 }
 

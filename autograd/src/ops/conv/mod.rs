@@ -1,13 +1,16 @@
 //! conv2d in NCHW with PyTorch's weight layout `(C_out, C_in/groups, kh, kw)`: stride,
 //! padding, dilation and groups (depthwise included), gradients for input, weight and bias.
 
+pub mod direct;
 pub mod geometry;
 pub mod im2col;
+pub mod input_grad;
 pub mod kernels;
 pub mod pointwise;
 
 pub use geometry::{conv_out_len, conv_transpose_out_len, ConvGeometry};
-pub use kernels::{channel_sums, conv_forward, conv_input_grad, conv_weight_grad};
+pub use input_grad::conv_input_grad;
+pub use kernels::{channel_sums, conv_forward, conv_forward_and_weight_grad, conv_weight_grad};
 
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
