@@ -13,6 +13,7 @@ use std::any::TypeId;
 use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
+use super::im2col::gather_strided;
 use crate::Float;
 
 /// Output channels per register block.
@@ -82,30 +83,43 @@ impl Padded {
         let reach = (g.kernel.1 - 1) * g.dilation.1 / phases;
         let width = (vectors * LANES + reach).max((wi + 2 * pw).div_ceil(phases));
         let plane = phases * rows * width;
-        let mut data = vec![0.0f32; g.batch * g.c_in * plane];
-        data.par_chunks_mut(plane)
+        let len = g.batch * g.c_in * plane;
+        let mut data: Vec<f32> = Vec::with_capacity(len);
+        // Row by row, each row zeroed just before its values are copied in (while it is in L1),
+        // rather than zeroing the whole buffer first.
+        data.spare_capacity_mut()[..len]
+            .par_chunks_mut(plane)
             .zip(x.par_chunks(g.in_plane()))
             .for_each(|(dst, src)| {
-                for (ih, row) in src.chunks_exact(wi).enumerate() {
-                    for phase in 0..phases {
-                        // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
-                        let first = (phase + phases - pw % phases) % phases;
-                        if first >= wi {
-                            continue;
-                        }
-                        let start = (phase * rows + ih + ph) * width + (first + pw) / phases;
-                        let count = (wi - first).div_ceil(phases);
-                        let out = &mut dst[start..start + count];
-                        if phases == 1 {
-                            out.copy_from_slice(row);
-                        } else {
-                            for (o, &v) in out.iter_mut().zip(row[first..].iter().step_by(phases)) {
-                                *o = v;
-                            }
+                for (r, out) in dst.chunks_exact_mut(width).enumerate() {
+                    out.fill(std::mem::MaybeUninit::new(0.0));
+                    // SAFETY: just initialised; `MaybeUninit<f32>` has `f32`'s layout.
+                    let out: &mut [f32] = unsafe { &mut *(out as *mut _ as *mut [f32]) };
+                    let (phase, pr) = (r / rows, r % rows);
+                    let Some(ih) = pr.checked_sub(ph).filter(|&ih| ih < h) else {
+                        continue;
+                    };
+                    let row = &src[ih * wi..(ih + 1) * wi];
+                    // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
+                    let first = (phase + phases - pw % phases) % phases;
+                    if first >= wi {
+                        continue;
+                    }
+                    let start = (first + pw) / phases;
+                    let out = &mut out[start..start + (wi - first).div_ceil(phases)];
+                    match phases {
+                        1 => out.copy_from_slice(row),
+                        // A constant stride lets the compiler vectorise the gather.
+                        2 => gather_strided::<f32, 2>(out, &row[first..]),
+                        _ => {
+                            let src = row[first..].iter().step_by(phases);
+                            out.iter_mut().zip(src).for_each(|(o, &v)| *o = v);
                         }
                     }
                 }
             });
+        // SAFETY: the rows cover every plane, and each row was zeroed or written whole.
+        unsafe { data.set_len(len) };
         Padded {
             data,
             phases,

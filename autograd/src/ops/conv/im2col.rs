@@ -76,7 +76,7 @@ pub fn im2col<T: Float>(col: &mut [T], x: &[T], g: &ConvGeometry, (r0, r1): (usi
 
 /// `dst[j] = src[j * S]`.
 #[inline]
-fn gather_strided<T: Float, const S: usize>(dst: &mut [T], src: &[T]) {
+pub(super) fn gather_strided<T: Float, const S: usize>(dst: &mut [T], src: &[T]) {
     let src = &src[..(dst.len() - 1) * S + 1];
     for (j, o) in dst.iter_mut().enumerate() {
         *o = src[j * S];
