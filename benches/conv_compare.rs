@@ -36,6 +36,17 @@ fn median_ms(mut f: impl FnMut()) -> (f64, f64) {
 
 fn main() {
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with("--"));
+    // The 2 threads, with this thread one of them: PyTorch's calling thread also works
+    // in its parallel regions, while a call from outside a rayon pool hands every parallel
+    // section to sleeping workers and waits (two wake-ups per section, costly on a busy machine).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("a 2-thread rayon pool");
+    pool.install(|| run(filter));
+}
+
+fn run(filter: Option<String>) {
     for case in cases() {
         if filter
             .as_ref()
