@@ -349,7 +349,10 @@ mod tests {
 
         #[test]
         fn the_direct_kernel_equals_the_f64_gemm_path(g in geometry(), seed in 0u64..1000, with_bias: bool) {
-            prop_assume!(available(), "the CPU has no AVX-512: nothing to compare");
+            if !available() {
+                // No AVX-512 on this CPU: the kernel never runs, conv_forward uses im2col + GEMM.
+                return Ok(());
+            }
             let (x, w, b) = (values(g.x_len(), seed), values(g.w_len(), seed + 1), values(g.c_out, seed + 2));
             let bias = with_bias.then_some(&b[..]);
             let got = forward_f32(&x, &w, bias, &g);
