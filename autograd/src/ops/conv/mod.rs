@@ -1,7 +1,7 @@
 //! conv2d in NCHW with PyTorch's weight layout `(C_out, C_in/groups, kh, kw)`: stride,
 //! padding, dilation and groups (depthwise included), gradients for input, weight and bias.
 
-pub mod direct;
+mod direct;
 pub mod geometry;
 pub mod im2col;
 pub mod input_grad;
