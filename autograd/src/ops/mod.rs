@@ -79,6 +79,17 @@ pub(crate) fn rows_filled<T: Copy + Send + Sync>(
     row_len: usize,
     row: impl for<'a> Fn(usize, &'a mut [MaybeUninit<T>]) -> &'a mut [T] + Sync,
 ) -> Vec<T> {
+    rows_filled_by_work(len, row_len, len, row)
+}
+
+/// `rows_filled` where building the rows reads `work` elements in all, more than it writes (a
+/// reduction writes one value per row): parallelism and task sizes follow the work.
+pub(crate) fn rows_filled_by_work<T: Copy + Send + Sync>(
+    len: usize,
+    row_len: usize,
+    work: usize,
+    row: impl for<'a> Fn(usize, &'a mut [MaybeUninit<T>]) -> &'a mut [T] + Sync,
+) -> Vec<T> {
     let mut out = Vec::with_capacity(len);
     if len == 0 || row_len == 0 {
         return out;
@@ -96,8 +107,10 @@ pub(crate) fn rows_filled<T: Copy + Send + Sync>(
         );
     };
     let spare = &mut out.spare_capacity_mut()[..len];
-    if len >= PARALLEL_MIN {
-        let rows_per_task = (CHUNK / row_len).max(1);
+    let work = work.max(len);
+    if work >= PARALLEL_MIN {
+        let work_per_row = work / (len / row_len);
+        let rows_per_task = (CHUNK / work_per_row).max(1);
         spare
             .par_chunks_mut(row_len * rows_per_task)
             .enumerate()

@@ -1,7 +1,7 @@
 //! Reductions: sum and mean over everything or over chosen axes (with keepdim), max over an axis.
 
 use crate::ops::broadcast::{binary_kernel, sum_to_shape};
-use crate::ops::{init_fill, rows_filled};
+use crate::ops::{init_fill, rows_filled_by_work};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -10,7 +10,7 @@ use crate::{Error, Float, Result, Tensor};
 /// as in PyTorch; parallel over the outer blocks for large inputs.
 pub fn max_kernel<T: Float>(x: &[T], (outer, n, inner): (usize, usize, usize)) -> Vec<T> {
     debug_assert_eq!(x.len(), outer * n * inner);
-    rows_filled(outer * inner, inner, |o, best| {
+    rows_filled_by_work(outer * inner, inner, x.len(), |o, best| {
         let block = &x[o * n * inner..(o + 1) * n * inner];
         if inner == 1 {
             return init_fill(best, lane_max(block));
