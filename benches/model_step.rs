@@ -6,7 +6,10 @@
 //! `benches/compare/ftfoot_torch.py` in alternating rounds.
 //!
 //! Run: `cargo bench --bench model_step -- [--size 360x640] [--variant gfl4] [--seconds 10]
-//! [--only train|infer] [--no-recycle]`.
+//! [--only train|infer] [--no-recycle] [--outside-pool]`.
+//!
+//! The step runs inside a rayon pool (`install`), so the calling thread is one of its workers,
+//! as in the `ftfoot` binary; `--outside-pool` calls from outside it, for comparison.
 
 use std::time::{Duration, Instant};
 
@@ -29,6 +32,7 @@ struct Args {
     seconds: f64,
     /// Time only the training step ("train") or only inference ("infer"): for profiling.
     only: Option<String>,
+    outside_pool: bool,
 }
 
 fn parse_args() -> Args {
@@ -38,6 +42,7 @@ fn parse_args() -> Args {
         variant: Variant::Gfl4,
         seconds: 10.0,
         only: None,
+        outside_pool: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
@@ -58,6 +63,7 @@ fn parse_args() -> Args {
             }
             "--only" => args.only = it.next(),
             "--no-recycle" => ALLOC.set_limit(0),
+            "--outside-pool" => args.outside_pool = true,
             "--seconds" => args.seconds = it.next().expect("--seconds").parse().expect("secs"),
             _ => {} // cargo bench passes --bench
         }
@@ -83,6 +89,16 @@ fn median_ms(seconds: f64, mut f: impl FnMut()) -> (f64, f64, usize) {
 
 fn main() {
     let args = parse_args();
+    if args.outside_pool {
+        return run(args);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("thread pool");
+    pool.install(|| run(args));
+}
+
+fn run(args: Args) {
     let (h, w) = (args.height, args.width);
     let config = ModelConfig {
         variant: args.variant,

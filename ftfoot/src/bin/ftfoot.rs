@@ -184,6 +184,20 @@ fn run_generate(a: &GenerateArgs) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The work runs on a worker of the pool, not beside it: called from outside, every
+    // parallel section is handed to sleeping workers while the caller blocks (two wake-ups per
+    // section, 5-30% of a conv's time here).
+    let pool = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool,
+        Err(e) => {
+            eprintln!("error: cannot start the worker threads: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    pool.install(|| run(&cli))
+}
+
+fn run(cli: &Cli) -> ExitCode {
     let result = match &cli.command {
         Command::Generate(a) => run_generate(a),
         Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(|e| e.to_string()),
