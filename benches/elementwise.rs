@@ -27,7 +27,7 @@ fn two_threads() {
 type Op = fn(&Tensor<f32>, &Tensor<f32>, &Tensor<f32>) -> Tensor<f32>;
 
 /// (name, bytes moved in units of 16 MiB, op)
-fn cases() -> [(&'static str, u64, Op); 14] {
+fn cases() -> [(&'static str, u64, Op); 16] {
     [
         ("add", 3, |a, b, _| a.add(b).unwrap()),
         ("mul_broadcast_row", 2, |a, _, r| a.mul(r).unwrap()),
@@ -35,6 +35,8 @@ fn cases() -> [(&'static str, u64, Op); 14] {
         ("relu", 2, |a, _, _| a.relu().unwrap()),
         ("sigmoid", 2, |a, _, _| a.sigmoid().unwrap()),
         ("log", 2, |_, b, _| b.log().unwrap()),
+        ("tanh", 2, |a, _, _| a.tanh().unwrap()),
+        ("powf", 2, |_, b, _| b.powf(1.5).unwrap()),
         ("sum_all", 1, |a, _, _| a.sum().unwrap()),
         ("sum_last_axis", 1, |a, _, _| {
             a.sum_axes(&[-1], false).unwrap()

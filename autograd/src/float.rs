@@ -44,6 +44,7 @@ pub trait Float:
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn powf(self, p: Self) -> Self;
+    /// For f32 the vectorisable form of `tanhf` (within 2 ulp), for f64 libm's.
     fn tanh(self) -> Self;
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
@@ -126,7 +127,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
 }
 
 macro_rules! impl_float {
-    ($t:ty, $descr:expr, $exp:expr, $ln:expr) => {
+    ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -162,7 +163,7 @@ macro_rules! impl_float {
             }
             #[inline]
             fn tanh(self) -> Self {
-                <$t>::tanh(self)
+                $tanh(self)
             }
             #[inline]
             fn max(self, other: Self) -> Self {
@@ -227,5 +228,11 @@ macro_rules! impl_float {
     };
 }
 
-impl_float!(f32, "<f4", crate::expf::exp_f32, crate::lnf::ln_f32);
-impl_float!(f64, "<f8", f64::exp, f64::ln);
+impl_float!(
+    f32,
+    "<f4",
+    crate::expf::exp_f32,
+    crate::lnf::ln_f32,
+    crate::tanhf::tanh_f32
+);
+impl_float!(f64, "<f8", f64::exp, f64::ln, f64::tanh);

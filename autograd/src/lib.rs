@@ -20,6 +20,7 @@ pub mod npy;
 pub mod ops;
 pub mod shape;
 pub mod simd_state;
+pub mod tanhf;
 pub mod tape;
 pub mod tensor;
 

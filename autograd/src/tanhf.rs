@@ -1,0 +1,80 @@
+//! `tanh` for f32 as a branch-free computation the compiler vectorises (libm's `tanhf` is an
+//! opaque scalar call, 0.7 GB/s over a 16 MiB tensor here). f64 keeps libm's `tanh`.
+
+use crate::expf::exp_f32;
+
+/// `tanh(x)` to within 2 ulp; NaN stays NaN, +-inf give +-1.
+///
+/// For `|x| >= 0.625`, `1 - 2 / (exp(2|x|) + 1)` (the subtraction loses at most a bit there,
+/// as the result is above 0.55); below, the odd Taylor series to `x^19`, whose next term is
+/// under 1e-8 of the result.
+#[inline(always)]
+pub fn tanh_f32(x: f32) -> f32 {
+    // tanh(x) = x (1 + x^2 P(x^2)) with P's coefficients the series' after the first.
+    const SERIES: [f32; 9] = [
+        -0.333_333_34,
+        0.133_333_33,
+        -0.053_968_254,
+        0.021_869_488,
+        -0.008_863_236,
+        0.003_592_128,
+        -0.001_455_834_4,
+        0.000_590_027_45,
+        -0.000_239_129_11,
+    ];
+    let a = x.abs();
+    let big = 1.0 - 2.0 / (exp_f32(2.0 * a) + 1.0);
+    let a2 = a * a;
+    let p = SERIES[..8]
+        .iter()
+        .rev()
+        .fold(SERIES[8], |acc, &c| fma(acc, a2, c));
+    let small = fma(a * a2, p, a);
+    let r = if a < 0.625 { small } else { big };
+    r.copysign(x)
+}
+
+/// `a * b + c`, fused where the build targets FMA (see `expf`).
+#[inline(always)]
+fn fma(a: f32, b: f32, c: f32) -> f32 {
+    if cfg!(target_feature = "fma") {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn within_two_ulp_of_the_exact_tanh() {
+        let mut worst = 0.0f64;
+        let mut at = 0.0f32;
+        // Every 61st bit pattern from the smallest subnormal to 20, both signs.
+        for bits in (1u32..0x41a0_0000).step_by(61) {
+            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
+                let want = (x as f64).tanh();
+                let got = tanh_f32(x) as f64;
+                let w = (want.abs() as f32).max(f32::MIN_POSITIVE).to_bits();
+                let ulp = f32::from_bits(w + 1) as f64 - f32::from_bits(w) as f64;
+                let err = (got - want).abs() / ulp;
+                if err > worst {
+                    (worst, at) = (err, x);
+                }
+            }
+        }
+        assert!(worst <= 2.0, "worst error {worst} ulp at {at:e}");
+    }
+
+    #[test]
+    fn edges_signs_infinities_and_nan() {
+        assert_eq!(tanh_f32(0.0), 0.0);
+        assert!(tanh_f32(-0.0).is_sign_negative());
+        assert_eq!(tanh_f32(f32::INFINITY), 1.0);
+        assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
+        assert_eq!(tanh_f32(100.0), 1.0);
+        assert!(tanh_f32(f32::NAN).is_nan());
+    }
+}
