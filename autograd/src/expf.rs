@@ -34,14 +34,24 @@ pub fn exp_f32(x: f32) -> f32 {
 }
 
 /// `a * b + c`, fused where the build targets FMA. Rust never contracts `a * b + c` by
-/// itself, and without FMA `mul_add` is a slow libm call, so the choice is made here.
+/// itself, and without FMA `mul_add` is a slow libm call, so the choice is made here (for the
+/// f32 polynomials of `expf`, `lnf` and `tanhf`).
 #[inline(always)]
-fn fma(a: f32, b: f32, c: f32) -> f32 {
+pub(crate) fn fma(a: f32, b: f32, c: f32) -> f32 {
     if cfg!(target_feature = "fma") {
         a.mul_add(b, c)
     } else {
         a * b + c
     }
+}
+
+/// `|got - want|` in units in the last place of the f32 nearest `want` (at least the smallest
+/// normal's ulp): the accuracy measure of the f32 polynomials' tests.
+#[cfg(test)]
+pub(crate) fn ulp_error(got: f32, want: f64) -> f64 {
+    let w = (want.abs() as f32).max(f32::MIN_POSITIVE).to_bits();
+    let ulp = f32::from_bits(w + 1) as f64 - f32::from_bits(w) as f64;
+    (got as f64 - want).abs() / ulp
 }
 
 #[cfg(test)]

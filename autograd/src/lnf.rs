@@ -1,6 +1,8 @@
 //! `ln` for f32 as a branch-free polynomial the compiler vectorises, as `expf` does for `exp`:
 //! libm's `logf` is an opaque scalar call. f64 keeps libm's `ln`.
 
+use crate::expf::fma;
+
 /// `ln(x)` to within 1 ulp for every positive normal or subnormal `x`; `ln(0) = -inf`,
 /// `ln(+inf) = +inf`, NaN for negative inputs and NaN.
 ///
@@ -45,19 +47,10 @@ pub fn ln_f32(x: f32) -> f32 {
     }
 }
 
-/// `a * b + c`, fused where the build targets FMA (see `expf`).
-#[inline(always)]
-fn fma(a: f32, b: f32, c: f32) -> f32 {
-    if cfg!(target_feature = "fma") {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::expf::ulp_error;
 
     #[test]
     fn within_one_ulp_of_the_exact_logarithm_from_subnormals_to_the_largest_float() {
@@ -66,12 +59,7 @@ mod tests {
         // Every 97th bit pattern of the positive finite floats (subnormals included).
         for bits in (1u32..0x7f80_0000).step_by(97) {
             let x = f32::from_bits(bits);
-            let want = (x as f64).ln();
-            let got = ln_f32(x) as f64;
-            // Relative error, in units of f32's epsilon at the result (ulp), near ln = 0 too.
-            let ulp = (want.abs().max(f32::MIN_POSITIVE as f64) as f32).to_bits();
-            let ulp = f32::from_bits(ulp + 1) as f64 - f32::from_bits(ulp) as f64;
-            let err = (got - want).abs() / ulp;
+            let err = ulp_error(ln_f32(x), (x as f64).ln());
             if err > worst {
                 (worst, at) = (err, x);
             }

@@ -1,7 +1,7 @@
 //! `tanh` for f32 as a branch-free computation the compiler vectorises (libm's `tanhf` is an
 //! opaque scalar call, 0.7 GB/s over a 16 MiB tensor here). f64 keeps libm's `tanh`.
 
-use crate::expf::exp_f32;
+use crate::expf::{exp_f32, fma};
 
 /// `tanh(x)` to within 2 ulp; NaN stays NaN, +-inf give +-1.
 ///
@@ -34,19 +34,10 @@ pub fn tanh_f32(x: f32) -> f32 {
     r.copysign(x)
 }
 
-/// `a * b + c`, fused where the build targets FMA (see `expf`).
-#[inline(always)]
-fn fma(a: f32, b: f32, c: f32) -> f32 {
-    if cfg!(target_feature = "fma") {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::expf::ulp_error;
 
     #[test]
     fn within_two_ulp_of_the_exact_tanh() {
@@ -55,11 +46,7 @@ mod tests {
         // Every 61st bit pattern from the smallest subnormal to 20, both signs.
         for bits in (1u32..0x41a0_0000).step_by(61) {
             for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
-                let want = (x as f64).tanh();
-                let got = tanh_f32(x) as f64;
-                let w = (want.abs() as f32).max(f32::MIN_POSITIVE).to_bits();
-                let ulp = f32::from_bits(w + 1) as f64 - f32::from_bits(w) as f64;
-                let err = (got - want).abs() / ulp;
+                let err = ulp_error(tanh_f32(x), (x as f64).tanh());
                 if err > worst {
                     (worst, at) = (err, x);
                 }

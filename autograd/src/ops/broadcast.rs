@@ -5,7 +5,7 @@ use rayon::prelude::*;
 
 use std::mem::MaybeUninit;
 
-use crate::ops::{filled, CHUNK, PARALLEL_MIN};
+use crate::ops::{filled, for_each_row, CHUNK, PARALLEL_MIN};
 use crate::shape::{broadcast_shapes, broadcast_strides, coalesce, numel, strides};
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
@@ -67,22 +67,7 @@ pub fn binary_kernel<T: Float>(
         }
     };
     let mut out = Vec::with_capacity(n);
-    let spare = &mut out.spare_capacity_mut()[..n];
-    let rows_per_task = (CHUNK / inner).max(1);
-    if n >= PARALLEL_MIN {
-        spare
-            .par_chunks_mut(inner * rows_per_task)
-            .enumerate()
-            .for_each(|(t, block)| {
-                for (k, o) in block.chunks_mut(inner).enumerate() {
-                    row(t * rows_per_task + k, o);
-                }
-            });
-    } else {
-        for (r, o) in spare.chunks_mut(inner).enumerate() {
-            row(r, o);
-        }
-    }
+    for_each_row(&mut out.spare_capacity_mut()[..n], inner, n, row);
     // SAFETY: the rows of `inner` elements cover `[0, n)` and `row` writes each of them.
     unsafe { out.set_len(n) };
     out

@@ -106,27 +106,40 @@ pub(crate) fn rows_filled_by_work<T: Copy + Send + Sync>(
             "rows_filled: the row closure returned another slice"
         );
     };
-    let spare = &mut out.spare_capacity_mut()[..len];
-    let work = work.max(len);
-    if work >= PARALLEL_MIN {
-        let work_per_row = work / (len / row_len);
-        let rows_per_task = (CHUNK / work_per_row).max(1);
-        spare
-            .par_chunks_mut(row_len * rows_per_task)
-            .enumerate()
-            .for_each(|(t, block)| {
-                for (k, r) in block.chunks_mut(row_len).enumerate() {
-                    one(t * rows_per_task + k, r);
-                }
-            });
-    } else {
-        for (r, uninit) in spare.chunks_mut(row_len).enumerate() {
-            one(r, uninit);
-        }
-    }
+    for_each_row(&mut out.spare_capacity_mut()[..len], row_len, work, one);
     // SAFETY: every row was returned initialised by `row` (the pointer and length were checked).
     unsafe { out.set_len(len) };
     out
+}
+
+/// `row(r, slice)` on every row (of `row_len` elements) of `buf`, in parallel over blocks of
+/// rows when the whole takes `work >= PARALLEL_MIN` element visits, each block about `CHUNK`
+/// of them.
+pub(crate) fn for_each_row<U: Send>(
+    buf: &mut [U],
+    row_len: usize,
+    work: usize,
+    row: impl Fn(usize, &mut [U]) + Sync,
+) {
+    if buf.is_empty() || row_len == 0 {
+        return;
+    }
+    let work = work.max(buf.len());
+    if work >= PARALLEL_MIN {
+        let work_per_row = work / buf.len().div_ceil(row_len);
+        let rows_per_task = (CHUNK / work_per_row.max(1)).max(1);
+        buf.par_chunks_mut(row_len * rows_per_task)
+            .enumerate()
+            .for_each(|(t, block)| {
+                for (k, r) in block.chunks_mut(row_len).enumerate() {
+                    row(t * rows_per_task + k, r);
+                }
+            });
+    } else {
+        for (r, slice) in buf.chunks_mut(row_len).enumerate() {
+            row(r, slice);
+        }
+    }
 }
 
 /// Writes `value` to every element of `dst` and returns it initialised.

@@ -11,36 +11,10 @@ use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
 
-use crate::ops::{init_fill, init_window, init_with, rows_filled, CHUNK, PARALLEL_MIN};
+use crate::ops::{for_each_row, init_fill, init_window, init_with, rows_filled, PARALLEL_MIN};
 use crate::shape::{coalesce, normalize_axis, numel, strides};
 use crate::tape::record;
 use crate::{Error, Float, Result, Tensor};
-
-/// Fills `out` row by row (rows of `row_len` elements) with `row(index, row_slice)`, in
-/// parallel over blocks of rows when the output is large.
-pub(crate) fn fill_rows<T: Copy + Send + Sync>(
-    out: &mut [T],
-    row_len: usize,
-    row: impl Fn(usize, &mut [T]) + Sync,
-) {
-    if out.is_empty() || row_len == 0 {
-        return;
-    }
-    if out.len() >= PARALLEL_MIN {
-        let rows_per_task = (CHUNK / row_len).max(1);
-        out.par_chunks_mut(row_len * rows_per_task)
-            .enumerate()
-            .for_each(|(t, block)| {
-                for (k, o) in block.chunks_mut(row_len).enumerate() {
-                    row(t * rows_per_task + k, o);
-                }
-            });
-    } else {
-        for (r, o) in out.chunks_mut(row_len).enumerate() {
-            row(r, o);
-        }
-    }
-}
 
 /// A tensor of `dst_shape` whose element at index `i` is `src[i - offset]` (per axis) where that
 /// lies inside `src_shape`, and `fill` elsewhere. Both shapes have the same rank.
@@ -326,7 +300,8 @@ impl<T: Float> Tensor<T> {
         out_shape[a] = total;
         let (_, _, inner) = split_at_axis(&out_shape, a);
         let mut out = vec![T::ZERO; numel(&out_shape)];
-        fill_rows(&mut out, total * inner, |o, row| {
+        let len = out.len();
+        for_each_row(&mut out, total * inner, len, |o, row| {
             let mut at = 0;
             for (t, &n) in tensors.iter().zip(&sizes) {
                 let run = n * inner;

@@ -7,9 +7,8 @@
 //! channels, `inner = H*W`) both stream through memory.
 
 use crate::ops::reduce::{lane_max, max_nan};
-use crate::ops::rows_filled;
-use crate::ops::shape::fill_rows;
 use crate::ops::softmax_exp::exp_shifted_sum;
+use crate::ops::{for_each_row, rows_filled};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
 use crate::{Float, Result, Tensor};
@@ -90,7 +89,8 @@ pub fn softmax_backward_kernel<T: Float>(
     (_, n, inner): (usize, usize, usize),
     log: bool,
 ) {
-    fill_rows(g, n * inner, |o, gb| {
+    let len = g.len();
+    for_each_row(g, n * inner, len, |o, gb| {
         let yb = &y[o * n * inner..(o + 1) * n * inner];
         let mut dot = vec![T::ZERO; inner];
         for (gr, yr) in gb.chunks_exact(inner).zip(yb.chunks_exact(inner)) {

@@ -168,18 +168,9 @@ mod tests {
     }
 
     fn values(len: usize, seed: u64) -> Vec<f64> {
-        // A small LCG: any spread of values does, the two paths must agree on all.
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (0..len)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
+        crate::Tensor::<f64>::uniform(&[len], -0.5, 0.5, seed)
+            .data()
+            .to_vec()
     }
 
     proptest! {
