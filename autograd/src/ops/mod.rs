@@ -144,11 +144,7 @@ pub(crate) fn for_each_row<U: Send>(
 
 /// Writes `value` to every element of `dst` and returns it initialised.
 pub(crate) fn init_fill<T: Copy>(dst: &mut [MaybeUninit<T>], value: T) -> &mut [T] {
-    dst.iter_mut().for_each(|e| {
-        e.write(value);
-    });
-    // SAFETY: every element was written just above.
-    unsafe { &mut *(dst as *mut [MaybeUninit<T>] as *mut [T]) }
+    init_with(dst, || value)
 }
 
 /// Writes `next()` to the elements of `dst` in order and returns it initialised.
