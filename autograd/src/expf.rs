@@ -54,6 +54,23 @@ pub(crate) fn ulp_error(got: f32, want: f64) -> f64 {
     (got as f64 - want).abs() / ulp
 }
 
+/// The largest `ulp_error` of `ours` against `exact` over `inputs`, and where it occurs.
+#[cfg(test)]
+pub(crate) fn worst_ulp_error(
+    inputs: impl Iterator<Item = f32>,
+    ours: impl Fn(f32) -> f32,
+    exact: impl Fn(f64) -> f64,
+) -> (f64, f32) {
+    inputs.fold((0.0, 0.0), |(worst, at), x| {
+        let err = ulp_error(ours(x), exact(x as f64));
+        if err > worst {
+            (err, x)
+        } else {
+            (worst, at)
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

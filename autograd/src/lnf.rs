@@ -50,20 +50,13 @@ pub fn ln_f32(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expf::ulp_error;
+    use crate::expf::worst_ulp_error;
 
     #[test]
     fn within_one_ulp_of_the_exact_logarithm_from_subnormals_to_the_largest_float() {
-        let mut worst = 0.0f64;
-        let mut at = 0.0f32;
         // Every 97th bit pattern of the positive finite floats (subnormals included).
-        for bits in (1u32..0x7f80_0000).step_by(97) {
-            let x = f32::from_bits(bits);
-            let err = ulp_error(ln_f32(x), (x as f64).ln());
-            if err > worst {
-                (worst, at) = (err, x);
-            }
-        }
+        let inputs = (1u32..0x7f80_0000).step_by(97).map(f32::from_bits);
+        let (worst, at) = worst_ulp_error(inputs, ln_f32, f64::ln);
         assert!(worst <= 1.0, "worst error {worst} ulp at {at:e}");
     }
 

@@ -37,21 +37,16 @@ pub fn tanh_f32(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expf::ulp_error;
+    use crate::expf::worst_ulp_error;
 
     #[test]
     fn within_two_ulp_of_the_exact_tanh() {
-        let mut worst = 0.0f64;
-        let mut at = 0.0f32;
         // Every 61st bit pattern from the smallest subnormal to 20, both signs.
-        for bits in (1u32..0x41a0_0000).step_by(61) {
-            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
-                let err = ulp_error(tanh_f32(x), (x as f64).tanh());
-                if err > worst {
-                    (worst, at) = (err, x);
-                }
-            }
-        }
+        let inputs = (1u32..0x41a0_0000)
+            .step_by(61)
+            .map(f32::from_bits)
+            .flat_map(|x| [x, -x]);
+        let (worst, at) = worst_ulp_error(inputs, tanh_f32, f64::tanh);
         assert!(worst <= 2.0, "worst error {worst} ulp at {at:e}");
     }
 

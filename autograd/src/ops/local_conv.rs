@@ -98,20 +98,7 @@ fn fma_into<T: Float>(out: &mut [T], a: &[T], b: &[T]) {
 
 /// Forward kernel: `x` (B,C,H,W), `filters` per `s`, returns Y (B,C,H,W).
 pub fn local_conv2d_forward<T: Float>(x: &[T], filters: &[T], s: &LocalConvShape) -> Vec<T> {
-    let (hw, w) = (s.plane(), s.width);
-    zeroed_planes(x.len(), hw, |plane, out| {
-        let (b, c) = (plane / s.channels, plane % s.channels);
-        let xp = &x[plane * hw..(plane + 1) * hw];
-        let kp = s.filters_of(filters, b, c);
-        for_each_tap_row(s, |t, oy, iy, cols, icols| {
-            let k0 = t * hw + oy * w;
-            fma_into(
-                &mut out[oy * w + cols.start..oy * w + cols.end],
-                &xp[iy * w + icols.start..iy * w + icols.end],
-                &kp[k0 + cols.start..k0 + cols.end],
-            );
-        });
-    })
+    filter_pass(x, filters, s, Direction::Gather)
 }
 
 /// Gradient for X: each output gradient is scattered back through the filter taps,
@@ -121,17 +108,38 @@ pub fn local_conv2d_backward_input<T: Float>(
     filters: &[T],
     s: &LocalConvShape,
 ) -> Vec<T> {
+    filter_pass(dy, filters, s, Direction::Scatter)
+}
+
+/// Which side of a tap the filter value's pixel is on: the output (the forward reads each
+/// neighbour into the pixel) or the source (the input gradient sends each pixel to its
+/// neighbours).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Direction {
+    Gather,
+    Scatter,
+}
+
+/// One pass of `src` through the per-pixel filters, plane by plane: for every tap and row,
+/// `out[dst row] += src[src row] * K[tap, pixel row]`, the pixel row being the output row
+/// (gather) or the source row (scatter).
+fn filter_pass<T: Float>(src: &[T], filters: &[T], s: &LocalConvShape, dir: Direction) -> Vec<T> {
     let (hw, w) = (s.plane(), s.width);
-    zeroed_planes(dy.len(), hw, |plane, out| {
+    zeroed_planes(src.len(), hw, |plane, out| {
         let (b, c) = (plane / s.channels, plane % s.channels);
-        let gp = &dy[plane * hw..(plane + 1) * hw];
+        let sp = &src[plane * hw..(plane + 1) * hw];
         let kp = s.filters_of(filters, b, c);
         for_each_tap_row(s, |t, oy, iy, cols, icols| {
             let k0 = t * hw + oy * w;
+            let k = &kp[k0 + cols.start..k0 + cols.end];
+            let (to, from) = match dir {
+                Direction::Gather => ((oy, cols), (iy, icols)),
+                Direction::Scatter => ((iy, icols), (oy, cols)),
+            };
             fma_into(
-                &mut out[iy * w + icols.start..iy * w + icols.end],
-                &gp[oy * w + cols.start..oy * w + cols.end],
-                &kp[k0 + cols.start..k0 + cols.end],
+                &mut out[to.0 * w + to.1.start..to.0 * w + to.1.end],
+                &sp[from.0 * w + from.1.start..from.0 * w + from.1.end],
+                k,
             );
         });
     })
