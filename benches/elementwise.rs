@@ -81,12 +81,11 @@ fn elementwise(c: &mut Criterion) {
 /// Each op against a parallel copy of 16 MiB (32 MiB moved: the machine's streaming speed, on
 /// the same threads), in alternation A B A B ..., so that the shared machine's noise falls on
 /// both alike: `cargo bench --bench elementwise -- interleaved` prints one line per op.
-fn interleaved(c: &mut Criterion) {
+fn interleaved(_: &mut Criterion) {
     if !std::env::args().any(|a| a == "interleaved") {
         return;
     }
     two_threads();
-    let _ = c;
     let (a, b, row) = operands();
     let mut dst = vec![0.0f32; N];
     let mut copy = || {
