@@ -80,11 +80,17 @@ fn elementwise(c: &mut Criterion) {
 
 /// Each op against a parallel copy of 16 MiB (32 MiB moved: the machine's streaming speed, on
 /// the same threads), in alternation A B A B ..., so that the shared machine's noise falls on
-/// both alike: `cargo bench --bench elementwise -- interleaved` prints one line per op.
+/// both alike: `cargo bench --bench elementwise -- interleaved` prints one line per op
+/// (`-- interleaved=log,tanh` for some).
 fn interleaved(_: &mut Criterion) {
-    if !std::env::args().any(|a| a == "interleaved") {
+    // `interleaved` runs every case, `interleaved=log,tanh` the ones named.
+    let Some(arg) = std::env::args().find(|a| a.starts_with("interleaved")) else {
         return;
-    }
+    };
+    let only: Vec<&str> = arg
+        .strip_prefix("interleaved=")
+        .map(|names| names.split(',').collect())
+        .unwrap_or_default();
     two_threads();
     let (a, b, row) = operands();
     let mut dst = vec![0.0f32; N];
@@ -104,6 +110,9 @@ fn interleaved(_: &mut Criterion) {
         v[v.len() / 2]
     };
     for (name, units, op) in cases() {
+        if !only.is_empty() && !only.contains(&name) {
+            continue;
+        }
         let (mut ours, mut reference) = (Vec::new(), Vec::new());
         for r in 0..103 {
             let x = time(&mut || {

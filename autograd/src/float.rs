@@ -43,6 +43,7 @@ pub trait Float:
     fn ln(self) -> Self;
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
+    /// For f32 the vectorisable form of `powf` (within 1 ulp), for f64 libm's.
     fn powf(self, p: Self) -> Self;
     /// For f32 the vectorisable form of `tanhf` (within 2 ulp), for f64 libm's.
     fn tanh(self) -> Self;
@@ -127,7 +128,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
 }
 
 macro_rules! impl_float {
-    ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr) => {
+    ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr, $powf:expr) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -159,7 +160,7 @@ macro_rules! impl_float {
             }
             #[inline]
             fn powf(self, p: Self) -> Self {
-                <$t>::powf(self, p)
+                $powf(self, p)
             }
             #[inline]
             fn tanh(self) -> Self {
@@ -233,6 +234,7 @@ impl_float!(
     "<f4",
     crate::expf::exp_f32,
     crate::lnf::ln_f32,
-    crate::tanhf::tanh_f32
+    crate::tanhf::tanh_f32,
+    crate::powf::pow_f32
 );
-impl_float!(f64, "<f8", f64::exp, f64::ln, f64::tanh);
+impl_float!(f64, "<f8", f64::exp, f64::ln, f64::tanh, f64::powf);

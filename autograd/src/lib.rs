@@ -18,11 +18,13 @@ pub mod gradcheck;
 pub mod lnf;
 pub mod npy;
 pub mod ops;
+pub mod powf;
 pub mod shape;
 pub mod simd_state;
 pub mod tanhf;
 pub mod tape;
 pub mod tensor;
+pub mod wide;
 
 pub use alloc::RecyclingAlloc;
 pub use error::{Error, Result};

@@ -181,9 +181,9 @@ pub(crate) fn map<T: Copy + Send + Sync, U: Copy + Send + Sync>(
     unsafe {
         filled(x.len(), |off, out| {
             let x = &x[off..off + out.len()];
-            out.iter_mut().zip(x).for_each(|(o, &x)| {
+            crate::wide::wide!(out.iter_mut().zip(x).for_each(|(o, &x)| {
                 o.write(f(x));
-            });
+            }));
         })
     }
 }
@@ -200,14 +200,15 @@ pub(crate) fn update_with2<T: Copy + Send + Sync>(
         y.par_chunks_mut(CHUNK)
             .zip(a.par_chunks(CHUNK))
             .zip(b.par_chunks(CHUNK))
-            .for_each(|((y, a), b)| {
-                for i in 0..y.len() {
-                    y[i] = f(y[i], a[i], b[i]);
-                }
-            });
+            .for_each(|((y, a), b)| update_chunk(y, a, b, &f));
     } else {
-        for i in 0..y.len() {
-            y[i] = f(y[i], a[i], b[i]);
-        }
+        update_chunk(y, a, b, &f);
     }
+}
+
+#[inline(always)]
+fn update_chunk<T: Copy>(y: &mut [T], a: &[T], b: &[T], f: &impl Fn(T, T, T) -> T) {
+    crate::wide::wide!(for i in 0..y.len() {
+        y[i] = f(y[i], a[i], b[i]);
+    })
 }

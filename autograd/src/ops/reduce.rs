@@ -36,6 +36,7 @@ pub(crate) fn max_nan<T: Float>(a: T, b: T) -> T {
 
 /// The max of a non-empty slice with 16 independent lanes, so the compiler can vectorise it:
 /// a plain compare-and-select per lane, and NaNs counted aside (a NaN anywhere wins).
+#[inline(always)]
 pub(crate) fn lane_max<T: Float>(x: &[T]) -> T {
     const LANES: usize = 16;
     let mut acc = [x[0]; LANES];

@@ -11,6 +11,7 @@ use crate::ops::softmax_exp::exp_shifted_sum;
 use crate::ops::{for_each_row, rows_filled};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
+use crate::wide::wide;
 use crate::{Float, Result, Tensor};
 
 /// `softmax` (or `log_softmax` when `log`) over the middle axis of `x` viewed as
@@ -25,17 +26,18 @@ pub fn softmax_kernel<T: Float>(
         let block = &x[o * n * inner..(o + 1) * n * inner];
         // The row (or block) is in cache as it is written, so starting from a copy is cheap.
         let out = out.write_copy_of_slice(block);
-        if inner == 1 {
-            softmax_row(block, out, log);
+        wide!(if inner == 1 {
+            softmax_row(block, out, log)
         } else {
-            softmax_lanes(block, out, inner, log);
-        }
+            softmax_lanes(block, out, inner, log)
+        });
         out
     })
 }
 
 /// One contiguous row, `y` holding a copy of `x` (lane-parallel max and exp-sum, so both loops
 /// vectorise).
+#[inline(always)]
 fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
     if x.is_empty() {
         return;
@@ -52,6 +54,7 @@ fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
 }
 
 /// `inner` independent softmaxes whose entries are `inner` apart.
+#[inline(always)]
 fn softmax_lanes<T: Float>(x: &[T], y: &mut [T], inner: usize, log: bool) {
     let mut max = x[..inner].to_vec();
     for row in x.chunks_exact(inner).skip(1) {
@@ -92,22 +95,28 @@ pub fn softmax_backward_kernel<T: Float>(
     let len = g.len();
     for_each_row(g, n * inner, len, |o, gb| {
         let yb = &y[o * n * inner..(o + 1) * n * inner];
-        let mut dot = vec![T::ZERO; inner];
-        for (gr, yr) in gb.chunks_exact(inner).zip(yb.chunks_exact(inner)) {
-            for i in 0..inner {
-                dot[i] += if log { gr[i] } else { gr[i] * yr[i] };
-            }
-        }
-        for (gr, yr) in gb.chunks_exact_mut(inner).zip(yb.chunks_exact(inner)) {
-            for i in 0..inner {
-                gr[i] = if log {
-                    gr[i] - yr[i].exp() * dot[i]
-                } else {
-                    yr[i] * (gr[i] - dot[i])
-                };
-            }
-        }
+        wide!(softmax_backward_block(gb, yb, inner, log));
     });
+}
+
+/// One `(n, inner)` block of `softmax_backward_kernel`.
+#[inline(always)]
+fn softmax_backward_block<T: Float>(gb: &mut [T], yb: &[T], inner: usize, log: bool) {
+    let mut dot = vec![T::ZERO; inner];
+    for (gr, yr) in gb.chunks_exact(inner).zip(yb.chunks_exact(inner)) {
+        for i in 0..inner {
+            dot[i] += if log { gr[i] } else { gr[i] * yr[i] };
+        }
+    }
+    for (gr, yr) in gb.chunks_exact_mut(inner).zip(yb.chunks_exact(inner)) {
+        for i in 0..inner {
+            gr[i] = if log {
+                gr[i] - yr[i].exp() * dot[i]
+            } else {
+                yr[i] * (gr[i] - dot[i])
+            };
+        }
+    }
 }
 
 /// The `(outer, n, inner)` view of a tensor around `axis`.

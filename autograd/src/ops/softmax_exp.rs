@@ -1,13 +1,14 @@
 //! The exponentials of a softmax row, `row[j] = exp(row[j] - shift)`, returning their sum.
-//! The random walk evaluates N^2 of them per image: eight partial sums let the loop vectorise
+//! The random walk evaluates N^2 of them per image: sixteen partial sums let the loop vectorise at AVX-512's width
 //! (with f32's polynomial `exp`, see `expf`).
 
 use crate::Float;
 
 /// `exp(row - shift)` in place and its sum.
+#[inline(always)]
 pub fn exp_shifted_sum<T: Float>(row: &mut [T], shift: T) -> T {
-    let mut acc = [T::ZERO; 8];
-    let mut chunks = row.chunks_exact_mut(8);
+    let mut acc = [T::ZERO; 16];
+    let mut chunks = row.chunks_exact_mut(16);
     for c in &mut chunks {
         for (v, a) in c.iter_mut().zip(acc.iter_mut()) {
             *v = (*v - shift).exp();
