@@ -238,17 +238,18 @@ fn f32_agrees_with_f64() {
 
 #[test]
 fn transposes_over_many_tiles_and_bands_match_the_index_formula() {
-    // 150 x 131 planes: several 64-wide tiles, ragged at both edges, in several parallel bands.
-    let x = tensor(&[2, 150, 131], 8);
+    // 300 x 270 planes: two 256-wide tiles each way, ragged at both edges (and inside the
+    // 8 x 8 blocks of the f32 path), in several parallel bands.
+    let x = tensor(&[2, 300, 270], 8);
     let t = x.transpose(1, 2).unwrap();
     let p = x.permute(&[2, 1, 0]).unwrap();
     assert_eq!(
         (t.shape(), p.shape()),
-        (&[2, 131, 150][..], &[131, 150, 2][..])
+        (&[2, 270, 300][..], &[270, 300, 2][..])
     );
     for b in 0..2 {
-        for i in 0..150 {
-            for j in 0..131 {
+        for i in 0..300 {
+            for j in 0..270 {
                 let v = at(&x, &[b, i, j]);
                 assert_eq!(at(&t, &[b, j, i]), v, "transpose at {:?}", (b, i, j));
                 assert_eq!(at(&p, &[j, i, b]), v, "permute at {:?}", (b, i, j));
@@ -256,4 +257,11 @@ fn transposes_over_many_tiles_and_bands_match_the_index_formula() {
         }
     }
     assert_adjoint(|x| x.transpose(1, 2), &x);
+    // f32 takes the 8 x 8 register-block path: the same values, edges included.
+    let (t32, p32) = (
+        x.to_f32().transpose(1, 2).unwrap(),
+        x.to_f32().permute(&[2, 1, 0]).unwrap(),
+    );
+    assert_eq!(t32.to_f64().data(), t.to_f32().to_f64().data());
+    assert_eq!(p32.to_f64().data(), p.to_f32().to_f64().data());
 }

@@ -18,6 +18,7 @@ pub mod resize;
 pub mod shape;
 pub mod softmax;
 pub mod softmax_exp;
+pub mod transpose_block;
 
 use std::mem::MaybeUninit;
 

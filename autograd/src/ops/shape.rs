@@ -11,7 +11,9 @@ use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
 
-use crate::ops::{for_each_row, init_fill, init_window, init_with, rows_filled, PARALLEL_MIN};
+use crate::ops::{
+    for_each_row, init_fill, init_window, init_with, rows_filled, transpose_block, PARALLEL_MIN,
+};
 use crate::shape::{coalesce, normalize_axis, numel, strides};
 use crate::tape::record;
 use crate::{Error, Float, Result, Tensor};
@@ -143,8 +145,11 @@ fn transpose_slabs<T: Float>(
     out
 }
 
-/// Side of the square tiles of a transpose (a tile of f64 is 32 KiB, within L1).
-const TILE: usize = 64;
+/// Side of the square tiles of a transpose. A tile (256 KiB of f32) lives in L2; what counts
+/// is the length of the runs it lets both sides stream: 1 KiB read from each source row and
+/// written to each output row per visit, which the prefetchers follow (64-wide tiles, within
+/// L1, ran at 0.27-0.35 of copy speed over 16 MiB, these at 0.37-0.39).
+const TILE: usize = 256;
 
 /// Output rows `i0..i0 + band.len() / cols` of a transpose, through a local tile: the source is
 /// read and the output written in contiguous runs (writing column by column would revisit lines
@@ -157,12 +162,16 @@ fn transpose_band<T: Float>(
     step: usize,
 ) {
     let h = band.len() / cols;
-    let mut tile = [T::ZERO; TILE * TILE];
+    // On the heap: 256 KiB (512 KiB for f64) would crowd a worker thread's stack.
+    let mut tile = vec![T::ZERO; TILE * TILE];
     for j0 in (0..cols).step_by(TILE) {
         let w = TILE.min(cols - j0);
         for jj in 0..w {
             let at = i0 + (j0 + jj) * step;
             tile[jj * TILE..jj * TILE + h].copy_from_slice(&src[at..at + h]);
+        }
+        if transpose_block::try_tile_out(&tile, TILE, (h, w), &mut band[j0..], cols) {
+            continue;
         }
         for i in 0..h {
             let row = &mut band[i * cols + j0..i * cols + j0 + w];
