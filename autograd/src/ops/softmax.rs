@@ -7,7 +7,9 @@
 //! channels, `inner = H*W`) both stream through memory.
 
 use crate::ops::reduce::{lane_max, max_nan};
-use crate::ops::softmax_exp::exp_shifted_sum;
+use std::mem::MaybeUninit;
+
+use crate::ops::softmax_exp::exp_shifted_sum_into;
 use crate::ops::{for_each_row, rows_filled};
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
@@ -24,26 +26,24 @@ pub fn softmax_kernel<T: Float>(
     debug_assert_eq!(x.len(), outer * n * inner);
     rows_filled(x.len(), n * inner, |o, out| {
         let block = &x[o * n * inner..(o + 1) * n * inner];
-        // The row (or block) is in cache as it is written, so starting from a copy is cheap.
+        if inner == 1 {
+            return wide!(softmax_row(block, out, log));
+        }
+        // The block is in cache as it is written, so starting from a copy is cheap.
         let out = out.write_copy_of_slice(block);
-        wide!(if inner == 1 {
-            softmax_row(block, out, log)
-        } else {
-            softmax_lanes(block, out, inner, log)
-        });
+        wide!(softmax_lanes(block, out, inner, log));
         out
     })
 }
 
-/// One contiguous row, `y` holding a copy of `x` (lane-parallel max and exp-sum, so both loops
-/// vectorise).
+/// One contiguous row into `y` (lane-parallel max and exp-sum, so both loops vectorise).
 #[inline(always)]
-fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
+fn softmax_row<'a, T: Float>(x: &[T], y: &'a mut [MaybeUninit<T>], log: bool) -> &'a mut [T] {
     if x.is_empty() {
-        return;
+        return y.write_copy_of_slice(x);
     }
     let max = lane_max(x);
-    let sum = exp_shifted_sum(y, max);
+    let (y, sum) = exp_shifted_sum_into(x, y, max);
     if log {
         let shift = max + sum.ln();
         y.iter_mut().zip(x).for_each(|(y, &x)| *y = x - shift);
@@ -51,6 +51,7 @@ fn softmax_row<T: Float>(x: &[T], y: &mut [T], log: bool) {
         let inv = T::ONE / sum;
         y.iter_mut().for_each(|y| *y *= inv);
     }
+    y
 }
 
 /// `inner` independent softmaxes whose entries are `inner` apart.

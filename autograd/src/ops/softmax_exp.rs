@@ -2,23 +2,58 @@
 //! The random walk evaluates N^2 of them per image: sixteen partial sums let the loop vectorise at AVX-512's width
 //! (with f32's polynomial `exp`, see `expf`).
 
+use std::mem::MaybeUninit;
+
 use crate::Float;
 
 /// `exp(row - shift)` in place and its sum.
 #[inline(always)]
 pub fn exp_shifted_sum<T: Float>(row: &mut [T], shift: T) -> T {
+    let n = row.len();
+    let p = row.as_mut_ptr();
+    // SAFETY: `i < n` is inside `row`, which nothing else borrows meanwhile.
+    sum16(n, |i| unsafe {
+        let e = (*p.add(i) - shift).exp();
+        *p.add(i) = e;
+        e
+    })
+}
+
+/// `dst = exp(src - shift)` and its sum, `dst` returned initialised.
+#[inline(always)]
+pub fn exp_shifted_sum_into<'a, T: Float>(
+    src: &[T],
+    dst: &'a mut [MaybeUninit<T>],
+    shift: T,
+) -> (&'a mut [T], T) {
+    assert_eq!(src.len(), dst.len());
+    let p = dst.as_mut_ptr();
+    // SAFETY: `i < n` is inside both slices.
+    let sum = sum16(src.len(), |i| unsafe {
+        let e = (*src.get_unchecked(i) - shift).exp();
+        (*p.add(i)).write(e);
+        e
+    });
+    // SAFETY: `sum16` called the closure, which wrote `dst[i]`, for every `i < n`.
+    (
+        unsafe { &mut *(dst as *mut [MaybeUninit<T>] as *mut [T]) },
+        sum,
+    )
+}
+
+/// `f(0) + ... + f(n - 1)`, calling `f` once per index in order, in sixteen partial sums.
+#[inline(always)]
+fn sum16<T: Float>(n: usize, mut f: impl FnMut(usize) -> T) -> T {
     let mut acc = [T::ZERO; 16];
-    let mut chunks = row.chunks_exact_mut(16);
-    for c in &mut chunks {
-        for (v, a) in c.iter_mut().zip(acc.iter_mut()) {
-            *v = (*v - shift).exp();
-            *a += *v;
+    let full = n / 16 * 16;
+    for c in (0..full).step_by(16) {
+        for (l, a) in acc.iter_mut().enumerate() {
+            *a += f(c + l);
         }
     }
     let mut sum: T = acc.iter().copied().sum();
-    for v in chunks.into_remainder() {
-        *v = (*v - shift).exp();
-        sum += *v;
+    for i in full..n {
+        sum += f(i);
     }
     sum
 }
