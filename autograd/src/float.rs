@@ -127,6 +127,8 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
     crate::simd_state::after_gemm(par);
 }
 
+// `inline(always)`: the element functions must be inlined into the loops that `wide!` compiles
+// for AVX-512, or those loops call the AVX2 copy one element at a time.
 macro_rules! impl_float {
     ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr, $powf:expr) => {
         impl Float for $t {
@@ -134,51 +136,51 @@ macro_rules! impl_float {
             const ONE: Self = 1.0;
             const NPY_DESCR: &'static str = $descr;
             const EPSILON: Self = <$t>::EPSILON;
-            #[inline]
+            #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
             }
-            #[inline]
+            #[inline(always)]
             fn to_f64(self) -> f64 {
                 self as f64
             }
-            #[inline]
+            #[inline(always)]
             fn exp(self) -> Self {
                 $exp(self)
             }
-            #[inline]
+            #[inline(always)]
             fn ln(self) -> Self {
                 $ln(self)
             }
-            #[inline]
+            #[inline(always)]
             fn sqrt(self) -> Self {
                 <$t>::sqrt(self)
             }
-            #[inline]
+            #[inline(always)]
             fn abs(self) -> Self {
                 <$t>::abs(self)
             }
-            #[inline]
+            #[inline(always)]
             fn powf(self, p: Self) -> Self {
                 $powf(self, p)
             }
-            #[inline]
+            #[inline(always)]
             fn tanh(self) -> Self {
                 $tanh(self)
             }
-            #[inline]
+            #[inline(always)]
             fn max(self, other: Self) -> Self {
                 <$t>::max(self, other)
             }
-            #[inline]
+            #[inline(always)]
             fn min(self, other: Self) -> Self {
                 <$t>::min(self, other)
             }
-            #[inline]
+            #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
             }
-            #[inline]
+            #[inline(always)]
             fn is_nan(self) -> bool {
                 <$t>::is_nan(self)
             }
