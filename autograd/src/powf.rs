@@ -78,27 +78,22 @@ pub fn pow_f32(x: f32, p: f32) -> f32 {
     let p_integer = p == p.trunc();
     let p_odd = p_integer && (p * 0.5) != (p * 0.5).trunc();
     let a = x.abs();
-    let finite_positive = a > 0.0 && a < f32::INFINITY;
-    let magnitude = if finite_positive {
+    let magnitude = if a > 0.0 && a < f32::INFINITY {
         pow_positive(a, p) as f32
     } else if (a == 0.0) == (p > 0.0) {
         0.0 // 0 to a positive power, inf to a negative one
     } else {
         f32::INFINITY // and the other way round (NaN `a` is sorted out below)
     };
-    let signed = if x < 0.0 && p_odd {
+    // Negative x (-0 and -inf included) to an odd power: the sign of x.
+    let signed = if x.is_sign_negative() && p_odd {
         -magnitude
     } else {
         magnitude
     };
-    let signed = if x.is_sign_negative() && p_odd && a == 0.0 {
-        -magnitude // (-0)^odd keeps the sign of zero
-    } else {
-        signed
-    };
-    if p == 0.0 || x == 1.0 || (a == 1.0 && p.is_infinite()) {
+    if x == 1.0 || p == 0.0 || (a == 1.0 && p.is_infinite()) {
         1.0
-    } else if x.is_nan() || p.is_nan() || (x < 0.0 && x.is_finite() && !p_integer) {
+    } else if x.is_nan() || p.is_nan() || (x < 0.0 && x > f32::NEG_INFINITY && !p_integer) {
         f32::NAN
     } else {
         signed

@@ -13,9 +13,11 @@
 use rayon::prelude::*;
 
 use crate::denormals::FlushDenormals;
+use crate::ops::reduce::lane_max;
 use crate::ops::softmax_exp::exp_shifted_sum;
 use crate::ops::PARALLEL_MIN;
 use crate::tape::{needs_grad, record};
+use crate::wide::wide;
 use crate::{Error, Float, Result, Tensor};
 
 /// Query rows per block when full mode runs its backward (bounds the dP buffer).
@@ -112,8 +114,9 @@ fn for_rows<T: Float>(block: &mut [T], n: usize, f: impl Fn(usize, &mut [T]) + S
 }
 
 /// Softmax of one row in place; returns its log-sum-exp.
+#[inline(always)]
 fn softmax_row<T: Float>(row: &mut [T]) -> T {
-    let max = row.iter().fold(row[0], |m, &v| m.max(v));
+    let max = lane_max(row);
     let sum = exp_shifted_sum(row, max);
     let inv = T::ONE / sum;
     row.iter_mut().for_each(|v| *v *= inv);
@@ -186,11 +189,11 @@ fn forward<T: Float>(
             if blk.len() >= PARALLEL_MIN {
                 blk.par_chunks_mut(n)
                     .zip(lse_blk.par_iter_mut())
-                    .for_each(|(r, l)| *l = softmax_row(r));
+                    .for_each(|(r, l)| *l = wide!(softmax_row(r)));
             } else {
                 blk.chunks_mut(n)
                     .zip(lse_blk.iter_mut())
-                    .for_each(|(r, l)| *l = softmax_row(r));
+                    .for_each(|(r, l)| *l = wide!(softmax_row(r)));
             }
             gemm(
                 &mut ot[i0 * c..i1 * c],
@@ -265,7 +268,7 @@ fn backward<T: Float>(
                     logits(blk, &qt, kb, i0..i1, s);
                     let lse_blk = &lse[b * n + i0..b * n + i1];
                     for_rows(blk, n, |i, row| {
-                        exp_shifted_sum(row, lse_blk[i]);
+                        wide!(exp_shifted_sum(row, lse_blk[i]));
                     });
                     blk
                 }
@@ -279,9 +282,10 @@ fn backward<T: Float>(
             for_rows(ds, n, |i, row| {
                 let di = delta[i0 + i];
                 let prow = &p[i * n..(i + 1) * n];
-                row.iter_mut()
+                wide!(row
+                    .iter_mut()
                     .zip(prow)
-                    .for_each(|(x, &pv)| *x = pv * (*x - di));
+                    .for_each(|(x, &pv)| *x = pv * (*x - di)));
             });
             gemm(
                 &mut dqt[i0 * d..i1 * d],

@@ -25,14 +25,7 @@ const XV: usize = 3;
 
 /// Whether the running CPU has the kernel's instructions.
 pub fn available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    crate::wide::has_avx512()
 }
 
 /// Whether the direct kernel handles `g`: one group (it beat im2col + GEMM on every benched
