@@ -12,16 +12,16 @@ use crate::expf::fma;
 pub fn ln_f32(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
+    // The bits of sqrt(1/2) (rounded down): subtracting them from x's bits leaves the exponent
+    // e of x = 2^e m with m in [sqrt(1/2), sqrt(2)) in the top bits (arithmetic shift), and m's
+    // mantissa offset by them in the low bits. Integer ops alone, no compare and select.
+    const HALF_SQRT2: u32 = 0x3f35_04f3;
     // Subnormals are scaled into the normal range first (exact), their exponent corrected.
     let tiny = x < f32::MIN_POSITIVE;
     let xs = if tiny { x * 8_388_608.0 } else { x };
-    let bits = xs.to_bits();
-    let mut e = ((bits >> 23) & 0xff) as i32 - 127 - if tiny { 23 } else { 0 };
-    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    if m > std::f32::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1;
-    }
+    let u = xs.to_bits().wrapping_sub(HALF_SQRT2);
+    let e = (u as i32 >> 23) - if tiny { 23 } else { 0 };
+    let m = f32::from_bits((u & 0x007f_ffff) + HALF_SQRT2);
     // ln(1 + f) = 2 atanh(s) = 2s + s R with 2s = f - s f: the exact f leads, only the small
     // correction s (f - R) carries rounding.
     let f = m - 1.0;
@@ -33,17 +33,14 @@ pub fn ln_f32(x: f32) -> f32 {
     let ef = e as f32;
     let ln_m = f - s * (f - s2 * series);
     let r = fma(ef, LN2_HI, fma(ef, LN2_LO, ln_m));
-    let special = if x == 0.0 {
-        f32::NEG_INFINITY
-    } else if x < 0.0 || x.is_nan() {
-        f32::NAN
-    } else {
-        x // +inf
-    };
     if x > 0.0 && x < f32::INFINITY {
         r
+    } else if x > 0.0 {
+        x // +inf
+    } else if x == 0.0 {
+        f32::NEG_INFINITY
     } else {
-        special
+        f32::NAN // negative or NaN
     }
 }
 

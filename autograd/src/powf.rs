@@ -10,17 +10,14 @@
 #[inline(always)]
 fn pow_positive(x: f32, p: f32) -> f64 {
     const LN2: f64 = std::f64::consts::LN_2;
-    // `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, read in f32 bits (16 lanes a vector);
-    // subnormals are scaled into the normal range first (exact), their exponent corrected.
+    // `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, read in f32 bits (16 lanes a vector) as
+    // `lnf::ln_f32` does; subnormals are scaled into the normal range first (exact).
+    const HALF_SQRT2: u32 = 0x3f35_04f3;
     let tiny = x < f32::MIN_POSITIVE;
     let xs = if tiny { x * 8_388_608.0 } else { x };
-    let bits = xs.to_bits();
-    let mut e = ((bits >> 23) & 0xff) as i32 - 127 - if tiny { 23 } else { 0 };
-    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    if m > std::f32::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1;
-    }
+    let u = xs.to_bits().wrapping_sub(HALF_SQRT2);
+    let e = (u as i32 >> 23) - if tiny { 23 } else { 0 };
+    let m = f32::from_bits((u & 0x007f_ffff) + HALF_SQRT2);
     // ln(m) = 2 atanh(s), s = (m - 1) / (m + 1), |s| < 0.172: the series to s^11 leaves a
     // relative error under 5e-11 (its next term), so |p ln x| <= 104 costs under 1e-8 (a
     // sixth of an f32 ulp).

@@ -6,29 +6,22 @@ use crate::expf::{exp_f32, fma};
 /// `tanh(x)` to within 2 ulp; NaN stays NaN, +-inf give +-1.
 ///
 /// For `|x| >= 0.625`, `1 - 2 / (exp(2|x|) + 1)` (the subtraction loses at most a bit there,
-/// as the result is above 0.55); below, the odd Taylor series to `x^19`, whose next term is
-/// under 1e-8 of the result.
+/// as the result is above 0.55); below, `x + x^3 P(x^2)` with `P` of degree 4 fitted for
+/// relative error on `[0, 0.625]` (by `scripts/fit_tanh_series.py`; within 1e-8, a sixth of
+/// an ulp, with its f32 coefficients, where the Taylor series needed ten terms for the same).
 #[inline(always)]
 pub fn tanh_f32(x: f32) -> f32 {
-    // tanh(x) = x (1 + x^2 P(x^2)) with P's coefficients the series' after the first.
-    const SERIES: [f32; 9] = [
-        -0.333_333_34,
-        0.133_333_33,
-        -0.053_968_254,
-        0.021_869_488,
-        -0.008_863_236,
-        0.003_592_128,
-        -0.001_455_834_4,
-        0.000_590_027_4,
-        -0.000_239_129_1,
+    const P: [f32; 5] = [
+        -0.333_332_8,
+        0.133_314_43,
+        -0.053_739_782,
+        0.020_639_315,
+        -0.005_705_247,
     ];
     let a = x.abs();
     let big = 1.0 - 2.0 / (exp_f32(2.0 * a) + 1.0);
     let a2 = a * a;
-    let p = SERIES[..8]
-        .iter()
-        .rev()
-        .fold(SERIES[8], |acc, &c| fma(acc, a2, c));
+    let p = P[..4].iter().rev().fold(P[4], |acc, &c| fma(acc, a2, c));
     let small = fma(a * a2, p, a);
     let r = if a < 0.625 { small } else { big };
     r.copysign(x)
