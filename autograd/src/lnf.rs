@@ -12,16 +12,7 @@ use crate::expf::fma;
 pub fn ln_f32(x: f32) -> f32 {
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
-    // The bits of sqrt(1/2) (rounded down): subtracting them from x's bits leaves the exponent
-    // e of x = 2^e m with m in [sqrt(1/2), sqrt(2)) in the top bits (arithmetic shift), and m's
-    // mantissa offset by them in the low bits. Integer ops alone, no compare and select.
-    const HALF_SQRT2: u32 = 0x3f35_04f3;
-    // Subnormals are scaled into the normal range first (exact), their exponent corrected.
-    let tiny = x < f32::MIN_POSITIVE;
-    let xs = if tiny { x * 8_388_608.0 } else { x };
-    let u = xs.to_bits().wrapping_sub(HALF_SQRT2);
-    let e = (u as i32 >> 23) - if tiny { 23 } else { 0 };
-    let m = f32::from_bits((u & 0x007f_ffff) + HALF_SQRT2);
+    let (e, m) = split_exponent(x);
     // ln(1 + f) = 2 atanh(s) = 2s + s R with 2s = f - s f: the exact f leads, only the small
     // correction s (f - R) carries rounding.
     let f = m - 1.0;
@@ -42,6 +33,22 @@ pub fn ln_f32(x: f32) -> f32 {
     } else {
         f32::NAN // negative or NaN
     }
+}
+
+/// `(e, m)` with `x = 2^e m` and `m` in `[sqrt(1/2), sqrt(2))`, for positive finite `x`
+/// (subnormals included; other inputs give a meaningless pair).
+///
+/// Subtracting the bits of sqrt(1/2) (rounded down) from x's bits leaves `e` in the top bits
+/// (arithmetic shift) and m's mantissa offset by them in the low bits: integer ops alone, no
+/// compare and select. Subnormals are scaled into the normal range first (exact).
+#[inline(always)]
+pub(crate) fn split_exponent(x: f32) -> (i32, f32) {
+    const HALF_SQRT2: u32 = 0x3f35_04f3;
+    let tiny = x < f32::MIN_POSITIVE;
+    let xs = if tiny { x * 8_388_608.0 } else { x };
+    let u = xs.to_bits().wrapping_sub(HALF_SQRT2);
+    let e = (u as i32 >> 23) - if tiny { 23 } else { 0 };
+    (e, f32::from_bits((u & 0x007f_ffff) + HALF_SQRT2))
 }
 
 #[cfg(test)]

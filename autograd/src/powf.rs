@@ -10,14 +10,8 @@
 #[inline(always)]
 fn pow_positive(x: f32, p: f32) -> f64 {
     const LN2: f64 = std::f64::consts::LN_2;
-    // `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, read in f32 bits (16 lanes a vector) as
-    // `lnf::ln_f32` does; subnormals are scaled into the normal range first (exact).
-    const HALF_SQRT2: u32 = 0x3f35_04f3;
-    let tiny = x < f32::MIN_POSITIVE;
-    let xs = if tiny { x * 8_388_608.0 } else { x };
-    let u = xs.to_bits().wrapping_sub(HALF_SQRT2);
-    let e = (u as i32 >> 23) - if tiny { 23 } else { 0 };
-    let m = f32::from_bits((u & 0x007f_ffff) + HALF_SQRT2);
+    // `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, in f32 bits (16 lanes a vector).
+    let (e, m) = crate::lnf::split_exponent(x);
     // ln(m) = 2 atanh(s), s = (m - 1) / (m + 1), |s| < 0.172: the series to s^11 leaves a
     // relative error under 5e-11 (its next term), so |p ln x| <= 104 costs under 1e-8 (a
     // sixth of an f32 ulp).

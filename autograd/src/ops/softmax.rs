@@ -6,9 +6,9 @@
 //! run over the contiguous `inner` lanes, so the last axis (`inner = 1`) and inner axes (NCHW
 //! channels, `inner = H*W`) both stream through memory.
 
-use crate::ops::reduce::{lane_max, max_nan};
 use std::mem::MaybeUninit;
 
+use crate::ops::reduce::{lane_max, max_nan};
 use crate::ops::softmax_exp::exp_shifted_sum_into;
 use crate::ops::{for_each_row, rows_filled};
 use crate::shape::{normalize_axis, numel};

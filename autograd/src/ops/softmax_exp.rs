@@ -1,6 +1,6 @@
 //! The exponentials of a softmax row, `row[j] = exp(row[j] - shift)`, returning their sum.
-//! The random walk evaluates N^2 of them per image: sixteen partial sums let the loop vectorise at AVX-512's width
-//! (with f32's polynomial `exp`, see `expf`).
+//! The random walk evaluates N^2 of them per image: sixteen partial sums (one AVX-512 vector)
+//! let the loop vectorise (with f32's polynomial `exp`, see `expf`).
 
 use std::mem::MaybeUninit;
 
@@ -11,7 +11,7 @@ use crate::Float;
 pub fn exp_shifted_sum<T: Float>(row: &mut [T], shift: T) -> T {
     let n = row.len();
     let p = row.as_mut_ptr();
-    // SAFETY: `i < n` is inside `row`, which nothing else borrows meanwhile.
+    // SAFETY: `sum16` passes only `i < n`, inside `row`, which nothing else borrows meanwhile.
     sum16(n, |i| unsafe {
         let e = (*p.add(i) - shift).exp();
         *p.add(i) = e;
@@ -28,7 +28,7 @@ pub fn exp_shifted_sum_into<'a, T: Float>(
 ) -> (&'a mut [T], T) {
     assert_eq!(src.len(), dst.len());
     let p = dst.as_mut_ptr();
-    // SAFETY: `i < n` is inside both slices.
+    // SAFETY: `sum16` passes only `i < n`, inside both slices (of equal length).
     let sum = sum16(src.len(), |i| unsafe {
         let e = (*src.get_unchecked(i) - shift).exp();
         (*p.add(i)).write(e);
@@ -76,5 +76,15 @@ mod tests {
         }
         let mut nan = [f32::NAN, 0.0];
         assert!(exp_shifted_sum(&mut nan, 0.0).is_nan());
+    }
+
+    #[test]
+    fn into_a_buffer_gives_the_in_place_row_and_sum() {
+        let xs: Vec<f32> = (0..37).map(|i| (i as f32 * 0.37).sin() * 4.0).collect();
+        let mut in_place = xs.clone();
+        let s = exp_shifted_sum(&mut in_place, 0.25);
+        let mut buf = vec![MaybeUninit::uninit(); xs.len()];
+        let (into, s_into) = exp_shifted_sum_into(&xs, &mut buf, 0.25);
+        assert_eq!((&*into, s_into), (&in_place[..], s));
     }
 }
