@@ -291,7 +291,7 @@ impl Rows<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ops::conv::{conv_forward, conv_out_len};
+    use crate::ops::conv::{conv2d_geometry, conv_forward, Conv2dParams};
     use proptest::prelude::*;
 
     /// One-group geometries with every stride, dilation and padding the kernel must handle,
@@ -306,21 +306,13 @@ mod tests {
             .prop_filter_map(
                 "kernel larger than the padded input",
                 |((batch, c_in, c_out), (kh, kw, ph, pw), (dh, dw, sh, sw), (h, wd))| {
-                    Some(ConvGeometry {
-                        batch,
-                        c_in,
-                        c_out,
-                        groups: 1,
-                        in_hw: (h, wd),
-                        out_hw: (
-                            conv_out_len(h, kh, sh, ph, dh)?,
-                            conv_out_len(wd, kw, sw, pw, dw)?,
-                        ),
-                        kernel: (kh, kw),
+                    let p = Conv2dParams {
                         stride: (sh, sw),
                         padding: (ph, pw),
                         dilation: (dh, dw),
-                    })
+                        groups: 1,
+                    };
+                    conv2d_geometry(&[batch, c_in, h, wd], &[c_out, c_in, kh, kw], p).ok()
                 },
             )
     }

@@ -130,6 +130,7 @@ fn scatter_input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ops::conv::{conv2d_geometry, Conv2dParams};
     use proptest::prelude::*;
 
     /// A random stride-1 geometry (the kind `flipped_geometry` accepts when the padding allows).
@@ -149,20 +150,17 @@ mod tests {
             .prop_filter_map(
                 "kernel larger than the padded input",
                 |((batch, groups, cin_g, cout_g), (kh, kw, ph, pw, dh, dw), (h, wd))| {
-                    let ho = conv_out_len(h, kh, 1, ph, dh)?;
-                    let wo = conv_out_len(wd, kw, 1, pw, dw)?;
-                    Some(ConvGeometry {
-                        batch,
-                        c_in: cin_g * groups,
-                        c_out: cout_g * groups,
-                        groups,
-                        in_hw: (h, wd),
-                        out_hw: (ho, wo),
-                        kernel: (kh, kw),
+                    let p = Conv2dParams {
                         stride: (1, 1),
                         padding: (ph, pw),
                         dilation: (dh, dw),
-                    })
+                        groups,
+                    };
+                    let (x, w) = (
+                        [batch, cin_g * groups, h, wd],
+                        [cout_g * groups, cin_g, kh, kw],
+                    );
+                    conv2d_geometry(&x, &w, p).ok()
                 },
             )
     }
