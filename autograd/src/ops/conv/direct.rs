@@ -310,7 +310,7 @@ mod tests {
                         stride: (sh, sw),
                         padding: (ph, pw),
                         dilation: (dh, dw),
-                        groups: 1,
+                        ..Conv2dParams::default() // one group
                     };
                     conv2d_geometry(&[batch, c_in, h, wd], &[c_out, c_in, kh, kw], p).ok()
                 },

@@ -151,10 +151,10 @@ mod tests {
                 "kernel larger than the padded input",
                 |((batch, groups, cin_g, cout_g), (kh, kw, ph, pw, dh, dw), (h, wd))| {
                     let p = Conv2dParams {
-                        stride: (1, 1),
                         padding: (ph, pw),
                         dilation: (dh, dw),
                         groups,
+                        ..Conv2dParams::default() // stride 1
                     };
                     let (x, w) = (
                         [batch, cin_g * groups, h, wd],
