@@ -124,7 +124,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
         faer::Accum::Replace
     };
     faer::linalg::matmul::matmul(out, beta, lhs, rhs, alpha, par);
-    crate::simd_state::after_gemm(par);
+    crate::cpu::simd_state::after_gemm(par);
 }
 
 // `inline(always)`: the element functions must be inlined into the loops that `wide!` compiles
@@ -234,9 +234,9 @@ macro_rules! impl_float {
 impl_float!(
     f32,
     "<f4",
-    crate::expf::exp_f32,
-    crate::lnf::ln_f32,
-    crate::tanhf::tanh_f32,
-    crate::powf::pow_f32
+    crate::maths::expf::exp_f32,
+    crate::maths::lnf::ln_f32,
+    crate::maths::tanhf::tanh_f32,
+    crate::maths::powf::pow_f32
 );
 impl_float!(f64, "<f8", f64::exp, f64::ln, f64::tanh, f64::powf);

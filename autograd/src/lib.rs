@@ -9,24 +9,19 @@
 //! assert_eq!(grads.get(&x).unwrap().data(), &[2.0, 4.0, 6.0]);
 //! ```
 
-pub mod alloc;
-pub mod denormals;
+mod cpu;
 pub mod error;
-pub mod expf;
 pub mod float;
 pub mod gradcheck;
-pub mod lnf;
+mod kernels;
+mod maths;
 pub mod npy;
 pub mod ops;
-pub mod powf;
 pub mod shape;
-pub mod simd_state;
-pub mod tanhf;
 pub mod tape;
 pub mod tensor;
-pub mod wide;
 
-pub use alloc::RecyclingAlloc;
+pub use cpu::alloc::RecyclingAlloc;
 pub use error::{Error, Result};
 pub use float::Float;
 pub use gradcheck::{gradcheck, GradcheckOptions, GradcheckReport};

@@ -7,6 +7,7 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, Weak};
 
+use crate::kernels::parallel::{CHUNK, PARALLEL_MIN};
 use crate::tensor::Tensor;
 use crate::{Error, Float, Result};
 
@@ -287,9 +288,9 @@ impl<T: Float> Tape<T> {
 
 fn add_into<T: Float>(acc: &mut [T], g: &[T]) {
     use rayon::prelude::*;
-    if acc.len() >= crate::ops::PARALLEL_MIN {
-        acc.par_chunks_mut(crate::ops::CHUNK)
-            .zip(g.par_chunks(crate::ops::CHUNK))
+    if acc.len() >= PARALLEL_MIN {
+        acc.par_chunks_mut(CHUNK)
+            .zip(g.par_chunks(CHUNK))
             .for_each(|(a, b)| a.iter_mut().zip(b).for_each(|(x, y)| *x += *y));
     } else {
         acc.iter_mut().zip(g).for_each(|(x, y)| *x += *y);

@@ -5,7 +5,7 @@ use rayon::prelude::*;
 
 use std::mem::MaybeUninit;
 
-use crate::ops::{filled, for_each_row, CHUNK, PARALLEL_MIN};
+use crate::kernels::parallel::{filled, for_each_row, CHUNK, PARALLEL_MIN};
 use crate::shape::{broadcast_shapes, broadcast_strides, coalesce, numel, strides};
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};

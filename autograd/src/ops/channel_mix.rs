@@ -6,8 +6,8 @@
 
 use rayon::prelude::*;
 
+use crate::kernels::parallel::zeroed_planes;
 use crate::ops::matmul::batched_gemm;
-use crate::ops::zeroed_planes;
 use crate::shape::numel;
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};

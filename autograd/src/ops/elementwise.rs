@@ -1,6 +1,6 @@
 //! Unary elementwise ops, each as a value `f(x)` and a derivative `df(x, y)` with `y = f(x)`.
 
-use crate::ops::{map, update_with2};
+use crate::kernels::parallel::{map, update_with2};
 use crate::tape::{needs_grad, record};
 use crate::{Float, Result, Tensor};
 

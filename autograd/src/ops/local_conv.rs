@@ -7,7 +7,7 @@
 //! channels. The kernels walk image rows tap by tap, so no unfolded (B, C k^2, H W) tensor is
 //! ever built.
 
-use crate::ops::zeroed_planes;
+use crate::kernels::parallel::zeroed_planes;
 use crate::tape::{needs_grad, record};
 use crate::{Error, Float, Result, Tensor};
 
@@ -235,7 +235,7 @@ impl<T: Float> Tensor<T> {
         dilation: usize,
     ) -> Result<Tensor<T>> {
         let s = local_conv_shape(self.shape(), filters.shape(), kernel_size, dilation)?;
-        let _ftz = crate::denormals::FlushDenormals::new();
+        let _ftz = crate::cpu::denormals::FlushDenormals::new();
         let y = local_conv2d_forward(self.data(), filters.data(), &s);
         let y = Tensor::from_parts(y, self.shape().to_vec());
         if !needs_grad(&[self, filters]) {
@@ -243,7 +243,7 @@ impl<T: Float> Tensor<T> {
         }
         let (x, k) = (self.detach(), filters.detach());
         record("local_conv2d", y, &[self, filters], move |g, needs| {
-            let _ftz = crate::denormals::FlushDenormals::new();
+            let _ftz = crate::cpu::denormals::FlushDenormals::new();
             let gx = needs[0].then(|| local_conv2d_backward_input(&g, k.data(), &s));
             let gk = needs[1].then(|| local_conv2d_backward_filters(&g, x.data(), &s));
             vec![gx, gk]

@@ -5,12 +5,9 @@ use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
 
+use crate::kernels::parallel::{gemm_par, PARALLEL_GEMM_MIN};
 use crate::tape::record;
 use crate::{Error, Float, Result, Tensor};
-
-/// Products at least this large (m*n*k) use faer's own parallel GEMM; smaller ones run
-/// sequentially, parallelised across the batch instead.
-const PARALLEL_GEMM_MIN: usize = 1 << 18;
 
 /// `c[bi] = op(a[bi]) @ op(b[bi])` (or `+=` when `accumulate`) for each batch entry, with a
 /// stride of 0 meaning "shared".
@@ -90,11 +87,7 @@ fn gemm_batches<T: Float>(
         T::gemm_view(dst, lhs, rhs, T::ONE, accumulate, par);
     };
     if big || batch == 1 {
-        let par = if big {
-            faer::Par::rayon(0)
-        } else {
-            faer::Par::Seq
-        };
+        let par = gemm_par(m * n * k);
         for (bi, ci) in c.chunks_mut(m * n).enumerate() {
             one(ci, bi, par);
         }
@@ -116,11 +109,7 @@ fn gemm_sum_over_batch<T: Float>(
     b_t: bool,
     (batch, m, k, n): (usize, usize, usize, usize),
 ) {
-    let par = if m * n * k * batch >= PARALLEL_GEMM_MIN {
-        faer::Par::rayon(0)
-    } else {
-        faer::Par::Seq
-    };
+    let par = gemm_par(m * n * k * batch);
     for bi in 0..batch {
         let ai = &a[bi * m * k..(bi + 1) * m * k];
         let bb = &b[bi * k * n..(bi + 1) * k * n];

@@ -12,12 +12,13 @@
 
 use rayon::prelude::*;
 
-use crate::denormals::FlushDenormals;
-use crate::ops::reduce::lane_max;
-use crate::ops::softmax_exp::exp_shifted_sum;
-use crate::ops::PARALLEL_MIN;
+use crate::cpu::denormals::FlushDenormals;
+use crate::cpu::wide::wide;
+use crate::kernels::max::lane_max;
+use crate::kernels::parallel::{gemm_par, PARALLEL_MIN};
+use crate::kernels::softmax_exp::exp_shifted_sum;
+use crate::kernels::transpose::transpose;
 use crate::tape::{needs_grad, record};
-use crate::wide::wide;
 use crate::{Error, Float, Result, Tensor};
 
 /// Query rows per block when full mode runs its backward (bounds the dP buffer).
@@ -25,8 +26,6 @@ const FULL_BACKWARD_ROWS: usize = 512;
 /// Query rows per block of the forward: the block's logits (rows x N) are written, turned into
 /// probabilities and multiplied by V while they are still in cache, whatever the mode keeps.
 const FORWARD_ROWS: usize = 256;
-/// GEMMs with at least this many multiply-adds use faer's parallel kernel.
-const PARALLEL_GEMM_MIN: usize = 1 << 18;
 
 /// How much the op keeps for backward.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -58,14 +57,6 @@ enum Saved<T> {
     LogSumExp(Vec<T>, usize),
 }
 
-fn par_for(mkn: usize) -> faer::Par {
-    if mkn >= PARALLEL_GEMM_MIN {
-        faer::Par::rayon(0)
-    } else {
-        faer::Par::Seq
-    }
-}
-
 /// `dst (m x n) = op(a) op(b) (+ dst)`.
 #[allow(clippy::too_many_arguments)]
 fn gemm<T: Float>(
@@ -86,19 +77,8 @@ fn gemm<T: Float>(
         (m, k, n),
         T::ONE,
         accumulate,
-        par_for(m * k * n),
+        gemm_par(m * k * n),
     );
-}
-
-/// The (cols x rows) transpose of a row-major (rows x cols) matrix.
-fn transpose<T: Float>(src: &[T], rows: usize, cols: usize) -> Vec<T> {
-    let mut out = vec![T::ZERO; src.len()];
-    for r in 0..rows {
-        for c in 0..cols {
-            out[c * rows + r] = src[r * cols + c];
-        }
-    }
-    out
 }
 
 /// Applies `f(row_index, row)` to each row of length `n`, in parallel for large blocks.

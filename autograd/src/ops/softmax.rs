@@ -8,12 +8,12 @@
 
 use std::mem::MaybeUninit;
 
-use crate::ops::reduce::{lane_max, max_nan};
-use crate::ops::softmax_exp::exp_shifted_sum_into;
-use crate::ops::{for_each_row, rows_filled};
+use crate::cpu::wide::wide;
+use crate::kernels::max::{lane_max, max_nan};
+use crate::kernels::parallel::{for_each_row, rows_filled};
+use crate::kernels::softmax_exp::exp_shifted_sum_into;
 use crate::shape::{normalize_axis, numel};
 use crate::tape::{needs_grad, record};
-use crate::wide::wide;
 use crate::{Float, Result, Tensor};
 
 /// `softmax` (or `log_softmax` when `log`) over the middle axis of `x` viewed as

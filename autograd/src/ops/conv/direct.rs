@@ -25,7 +25,7 @@ const XV: usize = 3;
 
 /// Whether the running CPU has the kernel's instructions.
 pub fn available() -> bool {
-    crate::wide::has_avx512()
+    crate::cpu::wide::has_avx512()
 }
 
 /// Whether the direct kernel handles `g`: one group (it beat im2col + GEMM on every benched

@@ -3,18 +3,8 @@
 //! column matrix, so these skip im2col and col2im and hand faer the whole product.
 
 use super::geometry::ConvGeometry;
+use crate::kernels::parallel::gemm_par;
 use crate::Float;
-
-/// GEMMs with at least this many multiply-adds use faer's parallel kernel.
-const PARALLEL_GEMM_MIN: usize = 1 << 18;
-
-fn par_for(m: usize, k: usize, n: usize) -> faer::Par {
-    if m * k * n >= PARALLEL_GEMM_MIN {
-        faer::Par::rayon(0)
-    } else {
-        faer::Par::Seq
-    }
-}
 
 /// Whether `g` is a pointwise conv that these kernels handle (the size check excludes the
 /// transposed conv's output padding, which makes the output larger).
@@ -36,7 +26,7 @@ pub fn forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeometry)
             }
             let xg = &x[(b * g.c_in + grp * ci) * hw..][..ci * hw];
             let wg = &w[grp * co * ci..(grp + 1) * co * ci];
-            let par = par_for(co, ci, hw);
+            let par = gemm_par(co * ci * hw);
             T::gemm(yg, wg, false, xg, false, (co, ci, hw), T::ONE, true, par);
         }
     }
@@ -52,7 +42,7 @@ pub fn input_grad<T: Float>(dy: &[T], w: &[T], g: &ConvGeometry) -> Vec<T> {
             let dxg = &mut dxb[grp * ci * hw..(grp + 1) * ci * hw];
             let dyg = &dy[(b * g.c_out + grp * co) * hw..][..co * hw];
             let wg = &w[grp * co * ci..(grp + 1) * co * ci];
-            let par = par_for(ci, co, hw);
+            let par = gemm_par(ci * co * hw);
             T::gemm(dxg, wg, true, dyg, false, (ci, co, hw), T::ONE, false, par);
         }
     }
@@ -68,7 +58,7 @@ pub fn weight_grad<T: Float>(x: &[T], dy: &[T], g: &ConvGeometry) -> Vec<T> {
             let dwg = &mut dw[grp * co * ci..(grp + 1) * co * ci];
             let dyg = &dy[(b * g.c_out + grp * co) * hw..][..co * hw];
             let xg = &x[(b * g.c_in + grp * ci) * hw..][..ci * hw];
-            let par = par_for(co, hw, ci);
+            let par = gemm_par(co * hw * ci);
             T::gemm(dwg, dyg, false, xg, true, (co, hw, ci), T::ONE, true, par);
         }
     }

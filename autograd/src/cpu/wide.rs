@@ -11,7 +11,7 @@
 /// `#[inline(always)]`; so must every function `expr` calls (the f32 polynomials are).
 macro_rules! wide {
     ($body:expr) => {
-        $crate::wide::run_wide(
+        $crate::cpu::wide::run_wide(
             #[inline(always)]
             || $body,
         )

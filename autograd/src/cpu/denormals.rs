@@ -53,6 +53,7 @@ mod mxcsr {
 }
 
 /// Whether the current thread flushes denormals (both FTZ and DAZ set).
+#[cfg(test)]
 pub fn flushes_denormals() -> bool {
     mxcsr::get()
 }
@@ -70,6 +71,7 @@ pub fn flush_denormals_on_pool() {
 }
 
 /// Whether every thread of the global rayon pool flushes denormals.
+#[cfg(test)]
 pub fn pool_flushes_denormals() -> bool {
     rayon::broadcast(|_| mxcsr::get()).into_iter().all(|on| on)
 }

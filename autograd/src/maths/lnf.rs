@@ -1,7 +1,7 @@
 //! `ln` for f32 as a branch-free polynomial the compiler vectorises, as `expf` does for `exp`:
 //! libm's `logf` is an opaque scalar call. f64 keeps libm's `ln`.
 
-use crate::expf::fma;
+use crate::maths::expf::fma;
 
 /// `ln(x)` to within 1 ulp for every positive normal or subnormal `x`; `ln(0) = -inf`,
 /// `ln(+inf) = +inf`, NaN for negative inputs and NaN.
@@ -54,7 +54,7 @@ pub(crate) fn split_exponent(x: f32) -> (i32, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expf::worst_ulp_error;
+    use crate::maths::expf::worst_ulp_error;
 
     #[test]
     fn within_one_ulp_of_the_exact_logarithm_from_subnormals_to_the_largest_float() {

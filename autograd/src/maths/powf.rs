@@ -11,7 +11,7 @@
 fn pow_positive(x: f32, p: f32) -> f64 {
     const LN2: f64 = std::f64::consts::LN_2;
     // `x = 2^e m` with `m` in `[sqrt(1/2), sqrt(2))`, in f32 bits (16 lanes a vector).
-    let (e, m) = crate::lnf::split_exponent(x);
+    let (e, m) = crate::maths::lnf::split_exponent(x);
     // ln(m) = 2 atanh(s), s = (m - 1) / (m + 1), |s| < 0.172: the series to s^11 leaves a
     // relative error under 5e-11 (its next term), so |p ln x| <= 104 costs under 1e-8 (a
     // sixth of an f32 ulp).
@@ -104,7 +104,7 @@ fn fma64(a: f64, b: f64, c: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expf::worst_ulp_error;
+    use crate::maths::expf::worst_ulp_error;
 
     /// The exact value of `x^p` for `f32` operands, for comparing with: f64's `powf` is within
     /// an f64 ulp, 2^-29 of an f32 one.

@@ -1,7 +1,7 @@
 //! `tanh` for f32 as a branch-free computation the compiler vectorises (libm's `tanhf` is an
 //! opaque scalar call, 0.7 GB/s over a 16 MiB tensor here). f64 keeps libm's `tanh`.
 
-use crate::expf::{exp_f32, fma};
+use crate::maths::expf::{exp_f32, fma};
 
 /// `tanh(x)` to within 2 ulp; NaN stays NaN, +-inf give +-1.
 ///
@@ -30,7 +30,7 @@ pub fn tanh_f32(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expf::worst_ulp_error;
+    use crate::maths::expf::worst_ulp_error;
 
     #[test]
     fn within_two_ulp_of_the_exact_tanh() {
