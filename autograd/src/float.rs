@@ -2,6 +2,7 @@
 
 use std::fmt::{Debug, Display};
 use std::iter::Sum;
+use std::mem::MaybeUninit;
 use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// A real floating-point element type. Implemented for `f32` and `f64` only.
@@ -53,6 +54,23 @@ pub trait Float:
     fn is_nan(self) -> bool;
     fn to_le_bytes_vec(values: &[Self]) -> Vec<u8>;
     fn from_le_bytes_slice(bytes: &[u8]) -> Vec<Self>;
+
+    /// The f32 fast paths (kernels written for f32 only) see a slice as f32 through these:
+    /// `Some` when `Self` is f32, `None` for any other element type.
+    #[inline(always)]
+    fn as_f32(_xs: &[Self]) -> Option<&[f32]> {
+        None
+    }
+    /// `as_f32` for an output buffer not yet written.
+    #[inline(always)]
+    fn as_f32_uninit(_xs: &mut [MaybeUninit<Self>]) -> Option<&mut [MaybeUninit<f32>]> {
+        None
+    }
+    /// An f32 fast path's result as `Self`: `Some` when `Self` is f32.
+    #[inline(always)]
+    fn from_f32_vec(_v: Vec<f32>) -> Option<Vec<Self>> {
+        None
+    }
 
     /// `dst (m x n) = alpha * op(a) * op(b) (+ dst if accumulate)` on row-major buffers, where
     /// `op` transposes when the flag is set; `a` is stored (m x k) or (k x m), `b` (k x n) or (n x k).
@@ -130,7 +148,7 @@ fn faer_gemm_view<T: faer::traits::ComplexField + Copy>(
 // `inline(always)`: the element functions must be inlined into the loops that `wide!` compiles
 // for AVX-512, or those loops call the AVX2 copy one element at a time.
 macro_rules! impl_float {
-    ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr, $powf:expr) => {
+    ($t:ty, $descr:expr, $exp:expr, $ln:expr, $tanh:expr, $powf:expr $(, $f32_views:item)*) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -227,6 +245,7 @@ macro_rules! impl_float {
             ) {
                 faer_gemm_view(dst, lhs, rhs, alpha, accumulate, par)
             }
+            $($f32_views)*
         }
     };
 }
@@ -237,6 +256,18 @@ impl_float!(
     crate::maths::expf::exp_f32,
     crate::maths::lnf::ln_f32,
     crate::maths::tanhf::tanh_f32,
-    crate::maths::powf::pow_f32
+    crate::maths::powf::pow_f32,
+    #[inline(always)]
+    fn as_f32(xs: &[f32]) -> Option<&[f32]> {
+        Some(xs)
+    },
+    #[inline(always)]
+    fn as_f32_uninit(xs: &mut [MaybeUninit<f32>]) -> Option<&mut [MaybeUninit<f32>]> {
+        Some(xs)
+    },
+    #[inline(always)]
+    fn from_f32_vec(v: Vec<f32>) -> Option<Vec<f32>> {
+        Some(v)
+    }
 );
 impl_float!(f64, "<f8", f64::exp, f64::ln, f64::tanh, f64::powf);

@@ -1,7 +1,7 @@
 //! The in-cache step of the f32 transpose in 8 x 8 blocks held in AVX registers: 8 row loads,
 //! 24 shuffles and 8 row stores per 64 values, where the element-by-element gather takes 64
 //! loads and 64 stores. Other element types, and builds without AVX, keep the gather of
-//! `shape::transpose_band`.
+//! `transpose::transpose_band`.
 
 use std::mem::MaybeUninit;
 
@@ -18,14 +18,7 @@ pub fn try_tile_out<T: Float>(
     cols: usize,
 ) -> bool {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
-    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() {
-        // SAFETY: `T` is f32 (checked just above), so these are the same slices.
-        let (tile, out) = unsafe {
-            (
-                std::slice::from_raw_parts(tile.as_ptr().cast::<f32>(), tile.len()),
-                std::slice::from_raw_parts_mut(out.as_mut_ptr().cast(), out.len()),
-            )
-        };
+    if let (Some(tile), Some(out)) = (T::as_f32(tile), T::as_f32_uninit(out)) {
         tile_out_f32(tile, stride, (h, w), out, cols);
         return true;
     }

@@ -8,8 +8,6 @@
 //! `(ci, ki, kj)`: one load per vector, one broadcast weight per channel, 8 x 3 FMAs.
 //! f64 and other CPUs keep the im2col + GEMM path (the tests compare the two).
 
-use std::any::TypeId;
-
 use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
@@ -41,20 +39,12 @@ pub fn try_forward<T: Float>(
     bias: Option<&[T]>,
     g: &ConvGeometry,
 ) -> Option<Vec<T>> {
-    if TypeId::of::<T>() != TypeId::of::<f32>() || !suits(g) {
+    let (x, w) = (T::as_f32(x)?, T::as_f32(w)?);
+    if !suits(g) {
         return None;
     }
-    // SAFETY: `T` is `f32` (checked above), so these are the same slices and vector.
-    unsafe {
-        let cast = |s: &[T]| std::slice::from_raw_parts(s.as_ptr().cast::<f32>(), s.len());
-        let y = forward_f32(cast(x), cast(w), bias.map(cast), g);
-        let mut y = std::mem::ManuallyDrop::new(y);
-        Some(Vec::from_raw_parts(
-            y.as_mut_ptr().cast::<T>(),
-            y.len(),
-            y.capacity(),
-        ))
-    }
+    let bias = bias.map(|b| T::as_f32(b).expect("bias of the f32 input's type"));
+    T::from_f32_vec(forward_f32(x, w, bias, g))
 }
 
 /// The input of every image, zero-padded and split by column phase:
