@@ -1,4 +1,4 @@
-"""Fits the polynomial P of `autograd/src/tanhf.rs`: tanh(x) = x + x^3 P(x^2) on [0, 0.625],
+"""Fits the polynomial P of `autograd/src/maths/tanhf.rs`: tanh(x) = x + x^3 P(x^2) on [0, 0.625],
 degree 4, for least maximum relative error (Lawson's reweighted least squares towards the
 minimax fit). Prints the coefficients rounded to f32 and the fit's relative error.
 

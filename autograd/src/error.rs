@@ -18,7 +18,48 @@ pub enum Error {
         len: usize,
         shape: Vec<usize>,
     },
-    /// An argument that is out of range or inconsistent (an axis, a kernel size, a stride...).
+    /// An operand of the wrong rank (an image op given something that is not NCHW, padding
+    /// pairs for another rank).
+    #[error("{op}: expected a tensor of rank {expected}, got shape {shape:?}")]
+    RankMismatch {
+        op: &'static str,
+        expected: usize,
+        shape: Vec<usize>,
+    },
+    /// An operand whose shape the op cannot take, for the reason in `expected` (an empty axis
+    /// where it needs values, more than one value...).
+    #[error("{op}: expected {expected}, got shape {shape:?}")]
+    InvalidShape {
+        op: &'static str,
+        expected: &'static str,
+        shape: Vec<usize>,
+    },
+    /// An axis the operand does not have (negative axes count from the end).
+    #[error("{op}: axis {axis} is out of range for a tensor of rank {rank}")]
+    AxisOutOfRange {
+        op: &'static str,
+        axis: isize,
+        rank: usize,
+    },
+    /// A list of axes that does not fit the operand (an axis twice, not a permutation).
+    #[error("{op}: axes {axes:?} of a tensor of rank {rank}: expected {expected}")]
+    InvalidAxes {
+        op: &'static str,
+        axes: Vec<isize>,
+        rank: usize,
+        expected: &'static str,
+    },
+    /// A range along an axis that reaches past its end.
+    #[error("{op}: range {start}..{end} is outside axis {axis} of shape {shape:?}")]
+    RangeOutOfAxis {
+        op: &'static str,
+        axis: usize,
+        start: usize,
+        end: usize,
+        shape: Vec<usize>,
+    },
+    /// An argument that is out of range or inconsistent where no shape rule above fits (a
+    /// kernel size, a stride, a probability...).
     #[error("{op}: {message}")]
     InvalidArgument { op: &'static str, message: String },
     /// Tensors recorded on different tapes were combined.

@@ -1,5 +1,15 @@
 //! `autograd`: dense CPU tensors, a reverse-mode tape and fast kernels.
 //!
+//! Module map, in layers that import only the layers above them:
+//! - `maths` (crate-private): the vectorisable f32 `exp`, `ln`, `powf`, `tanh` behind `Float`;
+//!   `cpu` (crate-private, but for `RecyclingAlloc`): AVX-512 dispatch, the vector state after
+//!   a GEMM, flush-to-zero, the recycling allocator;
+//! - `error`, `float` (the element types and their GEMM), `shape` (shape rules);
+//! - `kernels` (crate-private): slice functions shared by ops (parallel fills, the GEMM
+//!   threshold, the tiled transpose, the row max, softmax exponentials);
+//! - `tensor` and `tape` (recording, backward, gradients), then `npy` and `gradcheck`;
+//! - `ops`: one file per op family, forward kernel and backward, as methods on `Tensor`.
+//!
 //! ```
 //! use autograd::{Tape, Tensor};
 //! let tape = Tape::<f64>::new();

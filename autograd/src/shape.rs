@@ -67,10 +67,7 @@ pub fn normalize_axis(op: &'static str, axis: isize, rank: usize) -> Result<usiz
     let r = rank as isize;
     let a = if axis < 0 { axis + r } else { axis };
     if a < 0 || a >= r.max(1) || (rank == 0) {
-        return Err(Error::invalid(
-            op,
-            format!("axis {axis} is out of range for a tensor of rank {rank}"),
-        ));
+        return Err(Error::AxisOutOfRange { op, axis, rank });
     }
     Ok(a as usize)
 }

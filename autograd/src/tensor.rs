@@ -153,10 +153,11 @@ impl<T: Float> Tensor<T> {
     /// The single value of a one-element tensor.
     pub fn item(&self) -> Result<T> {
         if self.data.len() != 1 {
-            return Err(Error::invalid(
-                "item",
-                format!("tensor of shape {:?} is not a single value", self.shape),
-            ));
+            return Err(Error::InvalidShape {
+                op: "item",
+                expected: "a single value",
+                shape: self.shape.clone(),
+            });
         }
         Ok(self.data[0])
     }
@@ -222,6 +223,10 @@ mod tests {
         assert_eq!(t.shape(), &[2, 3]);
         assert_eq!(Tensor::<f64>::scalar(2.0).shape(), &[] as &[usize]);
         assert_eq!(Tensor::<f64>::scalar(2.0).item().unwrap(), 2.0);
+        assert!(matches!(
+            Tensor::<f64>::zeros(&[2]).item(),
+            Err(Error::InvalidShape { op: "item", .. })
+        ));
     }
 
     #[test]

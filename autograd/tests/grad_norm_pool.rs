@@ -2,7 +2,7 @@
 //! shapes, and value checks against their definitions.
 
 use autograd::{
-    gradcheck, update_running_stats, BatchNormMode, BatchStats, GradcheckOptions, Tensor,
+    gradcheck, update_running_stats, BatchNormMode, BatchStats, Error, GradcheckOptions, Tensor,
 };
 use proptest::prelude::*;
 
@@ -129,15 +129,29 @@ fn batch_norm_normalises_and_reports_both_variances() {
             "channel {c}: mean {om}, var {ov}"
         );
     }
-    assert!(Tensor::<f64>::zeros(&[1, 2, 1, 1])
-        .batch_norm2d(None, None, BatchNormMode::Train { eps: 1e-5 })
-        .is_err());
+    assert!(matches!(
+        Tensor::<f64>::zeros(&[1, 2, 1, 1]).batch_norm2d(
+            None,
+            None,
+            BatchNormMode::Train { eps: 1e-5 }
+        ),
+        Err(Error::InvalidShape {
+            op: "batch_norm2d",
+            ..
+        })
+    ));
     let short = BatchNormMode::Eval {
         running_mean: &[0.0],
         running_var: &[1.0],
         eps: 1e-5,
     };
-    assert!(x.batch_norm2d(None, None, short).is_err());
+    assert!(matches!(
+        x.batch_norm2d(None, None, short),
+        Err(Error::ShapeMismatch {
+            op: "batch_norm2d",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -172,6 +186,14 @@ fn max_pool_picks_window_maxima_and_rejects_bad_windows() {
     let g = x.global_avg_pool2d().unwrap();
     assert_eq!(g.shape(), &[1, 1, 1, 1]);
     assert!((g.data()[0] - 7.5).abs() < 1e-6);
+    assert!(matches!(
+        Tensor::<f32>::zeros(&[4, 4]).global_avg_pool2d(),
+        Err(Error::RankMismatch { expected: 4, .. })
+    ));
+    assert!(matches!(
+        Tensor::<f32>::zeros(&[1, 1, 0, 4]).global_avg_pool2d(),
+        Err(Error::InvalidShape { .. })
+    ));
 }
 
 #[test]
@@ -202,5 +224,12 @@ fn nearest_resize_repeats_pixels() {
     assert_eq!(&y.data()[..8], &[1.0, 1.0, 2.0, 2.0, 1.0, 1.0, 2.0, 2.0]);
     let down = y.resize_nearest((2, 2)).unwrap();
     assert_eq!(down.data(), x.data());
-    assert!(x.resize_bilinear((0, 3), false).is_err());
+    assert!(matches!(
+        x.resize_bilinear((0, 3), false),
+        Err(Error::InvalidArgument { .. })
+    ));
+    assert!(matches!(
+        Tensor::<f64>::zeros(&[1, 1, 0, 2]).resize_nearest((2, 2)),
+        Err(Error::InvalidShape { .. })
+    ));
 }

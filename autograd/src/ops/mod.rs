@@ -1,5 +1,5 @@
-//! Ops: one file per family, each with its forward kernel, its backward and its tests.
-//! See README.md in this folder for the convention.
+//! Ops: one file per family, each with its forward kernel and its backward; README.md in this
+//! folder gives the convention and where each family's tests are.
 
 pub mod broadcast;
 pub mod channel_mix;

@@ -204,13 +204,11 @@ impl<T: Float> Tensor<T> {
         let (mean, var, eps, stats) = match mode {
             BatchNormMode::Train { eps } => {
                 if count < 2 {
-                    return Err(Error::invalid(
-                        OP,
-                        format!(
-                            "training needs more than one value per channel, got shape {:?}",
-                            self.shape()
-                        ),
-                    ));
+                    return Err(Error::InvalidShape {
+                        op: OP,
+                        expected: "more than one value per channel to train",
+                        shape: self.shape().to_vec(),
+                    });
                 }
                 let n = count as f64;
                 let (mean, var): (Vec<f64>, Vec<f64>) =
@@ -230,15 +228,12 @@ impl<T: Float> Tensor<T> {
                 running_var,
                 eps,
             } => {
-                if running_mean.len() != c || running_var.len() != c {
-                    return Err(Error::invalid(
-                        OP,
-                        format!(
-                            "running statistics of lengths {} and {} for {c} channels",
-                            running_mean.len(),
-                            running_var.len()
-                        ),
-                    ));
+                if let Some(stat) = [running_mean, running_var].iter().find(|s| s.len() != c) {
+                    return Err(Error::ShapeMismatch {
+                        op: OP,
+                        lhs: self.shape().to_vec(),
+                        rhs: vec![stat.len()],
+                    });
                 }
                 let f = |v: &[T]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
                 (f(running_mean), f(running_var), eps, None)

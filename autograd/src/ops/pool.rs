@@ -231,10 +231,11 @@ impl<T: Float> Tensor<T> {
     pub fn global_avg_pool2d(&self) -> Result<Tensor<T>> {
         let [b, c, h, w] = nchw("global_avg_pool2d", self)?;
         if h * w == 0 {
-            return Err(Error::invalid(
-                "global_avg_pool2d",
-                format!("empty planes in shape {:?}", self.shape()),
-            ));
+            return Err(Error::InvalidShape {
+                op: "global_avg_pool2d",
+                expected: "non-empty planes",
+                shape: self.shape().to_vec(),
+            });
         }
         let inv = T::ONE / T::from_usize(h * w);
         let y: Vec<T> = self

@@ -313,10 +313,11 @@ fn random_walk_shape(
         });
     }
     if d == 0 || n == 0 || c == 0 {
-        return Err(Error::invalid(
-            OP,
-            format!("empty operands: Q {q:?}, V {v:?}"),
-        ));
+        return Err(Error::InvalidShape {
+            op: OP,
+            expected: "non-empty Q, K (B, d, N) and V (B, c, N)",
+            shape: if c == 0 { v.to_vec() } else { q.to_vec() },
+        });
     }
     if mode == (RandomWalkMode::Blocked { rows: 0 }) {
         return Err(Error::invalid(OP, "a block needs at least one row"));
@@ -446,6 +447,12 @@ mod tests {
             Err(Error::InvalidArgument { .. })
         ));
         let empty = Tensor::<f32>::zeros(&[2, 0, 5]);
-        assert!(random_walk(&empty, &empty, &v, RandomWalkMode::Full).is_err());
+        assert!(matches!(
+            random_walk(&empty, &empty, &v, RandomWalkMode::Full),
+            Err(Error::InvalidShape {
+                op: "random_walk",
+                ..
+            })
+        ));
     }
 }

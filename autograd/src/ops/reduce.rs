@@ -51,7 +51,12 @@ impl<T: Float> Tensor<T> {
         for &a in axes {
             let a = normalize_axis("sum", a, rank)?;
             if reduced[a] {
-                return Err(Error::invalid("sum", format!("axis {a} given twice")));
+                return Err(Error::InvalidAxes {
+                    op: "sum",
+                    axes: axes.to_vec(),
+                    rank,
+                    expected: "each axis at most once",
+                });
             }
             reduced[a] = true;
         }
@@ -88,10 +93,11 @@ impl<T: Float> Tensor<T> {
         let shape = self.shape();
         let n = shape[a];
         if n == 0 {
-            return Err(Error::invalid(
-                "max",
-                "cannot take the max of an empty axis",
-            ));
+            return Err(Error::InvalidShape {
+                op: "max",
+                expected: "a non-empty axis",
+                shape: shape.to_vec(),
+            });
         }
         let view = (numel(&shape[..a]), n, numel(&shape[a + 1..]));
         let values = max_kernel(self.data(), view);
@@ -159,5 +165,30 @@ mod tests {
             .backward(&m.narrow(0, 0, 1).unwrap().sum().unwrap())
             .unwrap();
         assert_eq!(g.get(&t).unwrap().data(), &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn bad_axes_are_typed_errors() {
+        let x = Tensor::<f64>::zeros(&[2, 0, 3]);
+        assert!(matches!(
+            x.sum_axes(&[0, -3], false),
+            Err(Error::InvalidAxes {
+                op: "sum",
+                rank: 3,
+                ..
+            })
+        ));
+        assert!(matches!(
+            x.sum_axes(&[3], false),
+            Err(Error::AxisOutOfRange {
+                op: "sum",
+                axis: 3,
+                rank: 3
+            })
+        ));
+        assert!(matches!(
+            x.max_axis(1, false),
+            Err(Error::InvalidShape { op: "max", .. })
+        ));
     }
 }

@@ -107,10 +107,17 @@ impl<T: Float> Tensor<T> {
         taps: impl Fn(usize, usize) -> Vec<Tap>,
     ) -> Result<Tensor<T>> {
         let [b, c, hi, wi] = nchw(op, self)?;
-        if ho == 0 || wo == 0 || hi == 0 || wi == 0 {
+        if hi == 0 || wi == 0 {
+            return Err(Error::InvalidShape {
+                op,
+                expected: "non-empty planes",
+                shape: self.shape().to_vec(),
+            });
+        }
+        if ho == 0 || wo == 0 {
             return Err(Error::invalid(
                 op,
-                format!("cannot resize {:?} to {:?}", self.shape(), (ho, wo)),
+                format!("cannot resize to the empty size {:?}", (ho, wo)),
             ));
         }
         let (rows, cols) = (taps(hi, ho), taps(wi, wo));

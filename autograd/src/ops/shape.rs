@@ -167,17 +167,21 @@ impl<T: Float> Tensor<T> {
     /// Reorders the axes: axis `i` of the result is axis `axes[i]` of `self`, as `torch.permute`.
     pub fn permute(&self, axes: &[isize]) -> Result<Tensor<T>> {
         let rank = self.rank();
-        let bad =
-            |why: &str| Error::invalid("permute", format!("axes {axes:?} {why} (rank {rank})"));
+        let not_a_permutation = || Error::InvalidAxes {
+            op: "permute",
+            axes: axes.to_vec(),
+            rank,
+            expected: "every axis once",
+        };
         if axes.len() != rank {
-            return Err(bad("do not list every axis once"));
+            return Err(not_a_permutation());
         }
         let mut perm = Vec::with_capacity(rank);
         let mut seen = vec![false; rank];
         for &a in axes {
             let a = normalize_axis("permute", a, rank)?;
             if std::mem::replace(&mut seen[a], true) {
-                return Err(bad("repeat an axis"));
+                return Err(not_a_permutation());
             }
             perm.push(a);
         }
@@ -263,14 +267,13 @@ impl<T: Float> Tensor<T> {
         let a = normalize_axis("narrow", axis, rank)?;
         let n = self.shape()[a];
         if start.checked_add(len).is_none_or(|end| end > n) {
-            return Err(Error::invalid(
-                "narrow",
-                format!(
-                    "range {start}..{} is outside axis {a} of size {n} (shape {:?})",
-                    start.saturating_add(len),
-                    self.shape()
-                ),
-            ));
+            return Err(Error::RangeOutOfAxis {
+                op: "narrow",
+                axis: a,
+                start,
+                end: start.saturating_add(len),
+                shape: self.shape().to_vec(),
+            });
         }
         let shape = self.shape().to_vec();
         let mut out_shape = shape.clone();
@@ -289,13 +292,11 @@ impl<T: Float> Tensor<T> {
     pub fn pad_constant(&self, pads: &[(usize, usize)], value: f64) -> Result<Tensor<T>> {
         let rank = self.rank();
         if pads.len() != rank {
-            return Err(Error::invalid(
-                "pad_constant",
-                format!(
-                    "{} (before, after) pairs given for a tensor of rank {rank}",
-                    pads.len()
-                ),
-            ));
+            return Err(Error::RankMismatch {
+                op: "pad_constant",
+                expected: pads.len(),
+                shape: self.shape().to_vec(),
+            });
         }
         let shape = self.shape().to_vec();
         let out_shape: Vec<usize> = shape
@@ -394,12 +395,49 @@ mod tests {
             x.reshape(&[4]),
             Err(Error::ElementCount { op: "reshape", .. })
         ));
-        assert!(x.permute(&[0, 0]).is_err());
-        assert!(x.permute(&[0]).is_err());
-        assert!(x.narrow(1, 2, 2).is_err());
-        assert!(x.narrow(1, usize::MAX, 2).is_err());
-        assert!(x.pad_constant(&[(1, 1)], 0.0).is_err());
-        assert!(x.flip(2).is_err());
+        for axes in [&[0, 0][..], &[0]] {
+            assert!(matches!(
+                x.permute(axes),
+                Err(Error::InvalidAxes {
+                    op: "permute",
+                    rank: 2,
+                    ..
+                })
+            ));
+        }
+        assert!(matches!(
+            x.narrow(1, 2, 2),
+            Err(Error::RangeOutOfAxis {
+                op: "narrow",
+                axis: 1,
+                start: 2,
+                end: 4,
+                ..
+            })
+        ));
+        assert!(matches!(
+            x.narrow(1, usize::MAX, 2),
+            Err(Error::RangeOutOfAxis {
+                end: usize::MAX,
+                ..
+            })
+        ));
+        assert!(matches!(
+            x.pad_constant(&[(1, 1)], 0.0),
+            Err(Error::RankMismatch {
+                op: "pad_constant",
+                expected: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            x.flip(2),
+            Err(Error::AxisOutOfRange {
+                op: "flip",
+                axis: 2,
+                rank: 2
+            })
+        ));
         assert!(Tensor::<f64>::concat(&[], 0).is_err());
         let y = Tensor::<f64>::zeros(&[3, 3]);
         assert!(matches!(

@@ -37,11 +37,10 @@ impl Default for Conv2dParams {
 
 /// The `(B, C, H, W)` of a rank-4 tensor, or an error naming the op.
 pub(crate) fn nchw<T: Float>(op: &'static str, t: &Tensor<T>) -> Result<[usize; 4]> {
-    <[usize; 4]>::try_from(t.shape()).map_err(|_| {
-        Error::invalid(
-            op,
-            format!("expected an NCHW tensor, got shape {:?}", t.shape()),
-        )
+    <[usize; 4]>::try_from(t.shape()).map_err(|_| Error::RankMismatch {
+        op,
+        expected: 4,
+        shape: t.shape().to_vec(),
     })
 }
 

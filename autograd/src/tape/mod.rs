@@ -11,6 +11,12 @@ use crate::kernels::parallel::{CHUNK, PARALLEL_MIN};
 use crate::tensor::Tensor;
 use crate::{Error, Float, Result};
 
+mod gradients;
+mod record;
+
+pub use gradients::Gradients;
+pub(crate) use record::{needs_grad, record};
+
 /// Maps the gradient of an op's output (owned, so it can be reused in place) and the flags of
 /// which inputs need a gradient to one optional gradient per input, each of its input's length.
 pub type BackwardFn<T> = Box<dyn FnOnce(Vec<T>, &[bool]) -> Vec<Option<Vec<T>>> + Send>;
@@ -307,92 +313,6 @@ impl<T: Float> Drop for NoGradGuard<T> {
     fn drop(&mut self) {
         self.tape.lock().recording = self.was;
     }
-}
-
-/// Gradients of the leaves one `backward` reached. Leaves it did not reach have none.
-pub struct Gradients<T: Float> {
-    tape: Tape<T>,
-    generation: u64,
-    leaves: HashMap<usize, Tensor<T>>,
-    params: HashMap<ParamId, usize>,
-}
-
-impl<T: Float> Gradients<T> {
-    /// The gradient of a leaf made by `Tape::leaf` or `Tape::param`, or of an intermediate
-    /// named in `Tape::backward_retaining`.
-    pub fn get(&self, leaf: &Tensor<T>) -> Option<&Tensor<T>> {
-        let n = leaf.node.as_ref()?;
-        if !n.on(&self.tape) || n.generation != self.generation {
-            return None;
-        }
-        self.leaves.get(&n.id)
-    }
-
-    /// The gradient of the parameter recorded under `id`.
-    pub fn param(&self, id: ParamId) -> Option<&Tensor<T>> {
-        self.params.get(&id).and_then(|n| self.leaves.get(n))
-    }
-
-    /// Every parameter gradient, by id.
-    pub fn params(&self) -> impl Iterator<Item = (ParamId, &Tensor<T>)> {
-        self.params
-            .iter()
-            .filter_map(|(pid, n)| self.leaves.get(n).map(|g| (*pid, g)))
-    }
-}
-
-/// Records an op: if some input is tracked on a recording tape, the output gets a node whose
-/// backward is `backward`; otherwise `backward` is dropped unused and nothing is recorded.
-pub(crate) fn record<T: Float>(
-    op: &'static str,
-    output: Tensor<T>,
-    inputs: &[&Tensor<T>],
-    backward: impl FnOnce(Vec<T>, &[bool]) -> Vec<Option<Vec<T>>> + Send + 'static,
-) -> Result<Tensor<T>> {
-    let Some(tape) = tape_of(op, inputs)? else {
-        return Ok(output);
-    };
-    let mut s = tape.lock();
-    if !s.recording {
-        return Ok(output);
-    }
-    let mut ids = Vec::with_capacity(inputs.len());
-    for t in inputs {
-        ids.push(match &t.node {
-            Some(n) if n.generation != s.generation => return Err(Error::StaleTensor { op }),
-            Some(n) => Some(n.id),
-            None => None,
-        });
-    }
-    let shape = output.shape().to_vec();
-    let node = Tape::push(&mut s, &tape, op, ids, Some(Box::new(backward)), shape);
-    Ok(output.with_node(Some(node)))
-}
-
-/// Whether recording `inputs` would record anything: lets an op skip saving state for backward.
-pub(crate) fn needs_grad<T: Float>(inputs: &[&Tensor<T>]) -> bool {
-    inputs.iter().any(|t| {
-        t.node
-            .as_ref()
-            .and_then(NodeRef::tape)
-            .is_some_and(|tape| tape.is_recording())
-    })
-}
-
-/// The one tape the tracked inputs share, or an error if they come from several.
-fn tape_of<T: Float>(op: &'static str, inputs: &[&Tensor<T>]) -> Result<Option<Tape<T>>> {
-    let mut found: Option<Tape<T>> = None;
-    for t in inputs {
-        if let Some(n) = &t.node {
-            let tape = n.tape().ok_or(Error::StaleTensor { op })?;
-            match &found {
-                Some(f) if !f.same(&tape) => return Err(Error::TapeMismatch { op }),
-                Some(_) => {}
-                None => found = Some(tape),
-            }
-        }
-    }
-    Ok(found)
 }
 
 #[cfg(test)]
