@@ -1,10 +1,10 @@
-//! Loaders against the real RELLIS-3D and ORFD sample files in `shared/data`.
+//! Loaders against the real RELLIS-3D and ORFD sample files in `tests/fixtures/real`.
 
 mod data_support;
 
 use std::path::Path;
 
-use data_support::{shared_data, TempDir};
+use data_support::{real_samples, TempDir};
 use ftfoot::data::calib::{read_orfd_calibration, read_rellis_calibration};
 use ftfoot::data::depth::project_depth;
 use ftfoot::data::image_io::read_gray;
@@ -13,11 +13,11 @@ use ftfoot::data::{Collision, DepthImage, FrameSource, Problem, RellisConfig, Re
 use nalgebra::Vector3;
 
 fn rellis(name: &str) -> std::path::PathBuf {
-    shared_data().join("rellis-sample").join(name)
+    real_samples().join("rellis-3d").join(name)
 }
 
 fn orfd_dir() -> std::path::PathBuf {
-    shared_data().join("orfd-sample").join("y0613_1242")
+    real_samples().join("orfd").join("y0613_1242")
 }
 
 /// Share of non-void LiDAR points whose class agrees with the label image where they land.
@@ -277,7 +277,7 @@ fn orfd_metric_normals_of_the_road_point_up() {
 #[test]
 fn orfd_sample_loads_through_the_dataset_api_in_the_sequence_layout() {
     use ftfoot::data::{OrfdConfig, OrfdDataset};
-    // The official tree is <root>/<split>/<sequence>/...; the shared sample is one sequence.
+    // The official tree is <root>/<split>/<sequence>/...; the sample is one sequence.
     let root = TempDir::new("orfd-real");
     std::fs::create_dir_all(root.path().join("testing")).unwrap();
     std::os::unix::fs::symlink(orfd_dir(), root.path().join("testing").join("y0613_1242")).unwrap();

@@ -11,17 +11,14 @@ use ftfoot::train::selfsup::Transform;
 use ftfoot::train::step::{step_losses, StepInput};
 use layers::{Entry, Module};
 
-/// name -> shape, from ../shared/reference/state-dicts/<NAME>-state-dict.txt.
+/// name -> shape, from the listing `<NAME>-state-dict.txt` of the reference's state_dict
+/// (the fixtures of the `layers` crate, whose tests check the blocks against the same files).
 fn reference_state_dict(name: &str) -> (Vec<(String, Vec<usize>)>, usize) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/reference/state-dicts")
+        .join("../layers/tests/fixtures/state-dicts")
         .join(format!("{name}-state-dict.txt"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "{}: {e} (shared/ must sit beside the project)",
-            path.display()
-        )
-    });
+    let text =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     let params: usize = header

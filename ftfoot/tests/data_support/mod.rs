@@ -1,24 +1,13 @@
-//! Helpers shared by the `data_*` integration tests.
+//! Helpers of the `data_*` integration tests.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The project's `shared/data` folder with the real RELLIS-3D and ORFD samples: the nearest
-/// `shared/data` beside the crate or one of its ancestors (CI copies `shared/` beside the
-/// clone). Panics when it is missing: these tests must never pass silently without data.
-pub fn shared_data() -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for dir in manifest.ancestors() {
-        let candidate = dir.join("shared").join("data");
-        if candidate.join("rellis-sample").is_dir() {
-            return candidate;
-        }
-    }
-    panic!(
-        "no shared/data with the real dataset samples beside {} or its ancestors",
-        manifest.display()
-    );
+/// The folder with the real RELLIS-3D and ORFD sample files (`tests/fixtures/real`, one
+/// subfolder per dataset, each with its licence and attribution).
+pub fn real_samples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/real")
 }
 
 /// A fresh empty directory under the system temp dir, removed when dropped.
