@@ -1,5 +1,5 @@
 //! Criterion benches of conv2d, conv_transpose2d and batch_norm2d, forward and forward+backward,
-//! at the FtFoot model's shapes (360x640, batch 1) and the peer shapes of perf-anchors.md.
+//! at the FtFoot model's shapes (360x640, batch 1) and the peer shapes of docs/method.md §8.
 //! `benches/conv_compare.rs` times the same cases side by side with PyTorch.
 
 #[path = "common/conv_shapes.rs"]

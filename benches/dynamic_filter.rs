@@ -1,7 +1,7 @@
 //! Dynamic filters in f32 on the global rayon pool (2 threads here):
 //! - local_conv2d (per-channel 3x3 filters per pixel) at the guide filter layer's shapes in the
 //!   model (C = 16/32/64 at 180x320, 90x160, 45x80, 23x40), forward and forward+backward;
-//! - the peer shape of perf-anchors.md: C = 64, 64x64, k = 3, Cout = 64, local_conv2d followed
+//! - the peer shape of docs/method.md §8: C = 64, 64x64, k = 3, Cout = 64, local_conv2d followed
 //!   by a per-pixel channel mix (Kc of 64 MiB), gradients for X, Ks and Kc; PyTorch's best
 //!   there is 25 ms forward and 70 ms forward+backward (benches/compare/dynamic_ops.py).
 //!

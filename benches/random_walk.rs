@@ -1,6 +1,6 @@
 //! The softmax-affinity random walk in f32 on the global rayon pool (2 threads here):
 //! - the model's footprint supervision module: d = 8, c = 64, N = 46 x 80;
-//! - the peer shapes of perf-anchors.md: the paper's form F' = alpha V softmax(F^T F)^T + F with
+//! - the peer shapes of docs/method.md §8: the paper's form F' = alpha V softmax(F^T F)^T + F with
 //!   Q = K = V = F, C = 64, n = 32x32 and 64x64, gradients for F and alpha, F ~ N(0,1) C^-1/4;
 //! - the denormal hazard: the same op with unscaled N(0,1) features (logits of std 8, a nearly
 //!   one-hot softmax) must run as fast as with scaled ones.

@@ -1,6 +1,6 @@
 //! The convolution-family shapes benchmarked by `benches/conv.rs` and `benches/conv_compare.rs`:
-//! the FtFoot network's layers at 360x640, batch 1 ("model"), and the peer shapes of
-//! ../shared/reference/perf-anchors.md ("peer").
+//! the FtFoot network's layers at 360x640, batch 1 ("model", `docs/method.md` section 2.3),
+//! and the peer shapes of `docs/method.md` section 8 ("peer").
 
 use autograd::ops::conv::conv2d_geometry;
 use autograd::ops::conv_transpose::conv_transpose2d_geometry;
@@ -232,7 +232,7 @@ impl Case {
         assert!(grads.get(&x).is_some());
     }
 
-    /// FLOP of the forward (2 per multiply-add), as perf-anchors.md counts them.
+    /// FLOP of the forward (2 per multiply-add), as `docs/method.md` section 8 counts them.
     pub fn flops(&self) -> f64 {
         match self.op {
             Op::Conv(p) => conv2d_geometry(&self.x, &self.w, p).unwrap().flops(),

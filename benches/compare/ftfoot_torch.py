@@ -1,7 +1,7 @@
 """The FtFoot network (GFL4, and the GUIDE4 / STANDARD4 ablations) in PyTorch, written for the
-speed comparison from the description in shared/reference/ftfoot-reference.md sections 2-3,
-with the state-dict names and shapes of shared/reference/state-dicts/ (their copies in
-layers/tests/fixtures/state-dicts/; checked on every run).
+speed comparison from the description in docs/method.md sections 2-3 (the section numbers
+below are that file's), with the reference's state-dict names and shapes as listed in
+layers/tests/fixtures/state-dicts/ (checked on every run).
 
 The building blocks (Basic2d, Basic2dTrans, BasicBlock, the unfold-multiply-sum local conv
 inside GFL, Standard, RandomWalk) are those of layers/tests/fixtures/make_fixtures.py, imported
@@ -148,7 +148,7 @@ def init_like_reference(model):
 
 
 def check_state_dict(model, variant):
-    """The names, order and shapes of shared/reference/state-dicts/<VARIANT>-state-dict.txt."""
+    """The names, order and shapes of layers/tests/fixtures/state-dicts/<VARIANT>-state-dict.txt."""
     name = VARIANTS[variant]
     with open(os.path.join(STATE_DICTS, f"{name}-state-dict.txt")) as f:
         header, *lines = f.read().splitlines()
