@@ -17,8 +17,7 @@ fn reference_state_dict(name: &str) -> (Vec<(String, Vec<usize>)>, usize) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../layers/tests/fixtures/state-dicts")
         .join(format!("{name}-state-dict.txt"));
-    let text =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     let params: usize = header
