@@ -11,12 +11,12 @@ use std::path::PathBuf;
 
 use autograd::{Tape, Tensor};
 use ftfoot::data::FrameSource;
+use ftfoot::data::{DataConfig, Source};
 use ftfoot::loss::LossWeights;
 use ftfoot::model::{FtFoot, ModelConfig};
 use ftfoot::train::batch::Batch;
 use ftfoot::train::log::gradient_norms;
 use ftfoot::train::selfsup::Transform;
-use ftfoot::train::source::{DataConfig, Source};
 use ftfoot::train::step::{step_losses, StepInput};
 use image::{GrayImage, Luma};
 

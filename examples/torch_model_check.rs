@@ -20,7 +20,7 @@ use ftfoot::loss::LossWeights;
 use ftfoot::model::{FtFoot, ModelConfig, Variant};
 use ftfoot::train::selfsup::Transform;
 use ftfoot::train::step::{step_losses, LossTerms, StepInput};
-use layers::{checkpoint, Entry, Module};
+use layers::{checkpoint, CheckpointMeta, Entry, Module};
 use safetensors::tensor::{Dtype, SafeTensors};
 
 const TOLERANCE: f64 = 1e-9;
@@ -128,7 +128,8 @@ fn max_abs(t: &Tensor<f64>) -> f64 {
 /// Loads the exported state into a fresh model of `variant` (built with `config`).
 fn load_model(dir: &Path, name: &str, config: ModelConfig) -> Fallible<FtFoot<f64>> {
     let model = FtFoot::<f64>::new(config)?;
-    checkpoint::load(&dir.join(format!("{name}.state.safetensors")), &model, None)?;
+    let state = dir.join(format!("{name}.state.safetensors"));
+    let _: CheckpointMeta = checkpoint::load(&state, &model, None)?;
     Ok(model)
 }
 

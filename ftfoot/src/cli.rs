@@ -2,18 +2,19 @@
 //! what they run. Every path and seed can be set; a TOML config gives the rest, with the
 //! reference's defaults for whatever it leaves out.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
-use layers::checkpoint;
 use serde_json::json;
 
+use crate::data::{DataConfig, Source};
+use crate::error::{Error, Result};
 use crate::eval::plot::precision_recall_png;
 use crate::eval::predict::predict_to_pngs;
 use crate::eval::run::{evaluate, EvalConfig};
-use crate::model::{FtFoot, Variant};
-use crate::train::source::{DataConfig, Source};
-use crate::train::{train, TrainConfig, TrainError};
+use crate::model::Variant;
+use crate::train::checkpointing::load_trained;
+use crate::train::{train, TrainConfig};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -59,12 +60,14 @@ pub struct TrainArgs {
 }
 
 impl TrainArgs {
-    pub fn config(&self) -> Result<TrainConfig, String> {
+    pub fn config(&self) -> Result<TrainConfig> {
         let mut cfg = match &self.config {
             Some(p) => {
-                let text =
-                    std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-                toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?
+                let text = std::fs::read_to_string(p).map_err(Error::io("read", p))?;
+                toml::from_str(&text).map_err(|source| Error::ConfigFile {
+                    path: p.clone(),
+                    source,
+                })?
             }
             None => TrainConfig::default(),
         };
@@ -105,24 +108,24 @@ impl TrainArgs {
     }
 }
 
-fn parse_variant(v: &str) -> Result<Variant, String> {
+fn parse_variant(v: &str) -> Result<Variant> {
     match v.to_ascii_uppercase().as_str() {
         "GFL4" => Ok(Variant::Gfl4),
         "GUIDE4" => Ok(Variant::Guide4),
         "STANDARD4" => Ok(Variant::Standard4),
-        _ => Err(format!("unknown variant {v:?}: GFL4, GUIDE4 or STANDARD4")),
+        _ => Err(Error::UnknownVariant(v.into())),
     }
 }
 
-pub fn run_train(a: &TrainArgs) -> Result<(), String> {
+pub fn run_train(a: &TrainArgs) -> Result<()> {
     let cfg = a.config()?;
-    let text = toml::to_string_pretty(&cfg).map_err(|e| e.to_string())?;
+    let text = toml::to_string_pretty(&cfg)?;
     if a.print_config {
         println!("{text}");
         return Ok(());
     }
     eprintln!("{text}");
-    let summary = train(&cfg, false).map_err(|e| e.to_string())?;
+    let summary = train(&cfg, false)?;
     eprintln!(
         "trained {} epochs, {} steps in {:.0} s; best validation {}: {}; skipped frames: {}",
         summary.epochs_done,
@@ -156,20 +159,6 @@ pub struct EvalArgs {
     pub out: PathBuf,
 }
 
-/// The model and data config saved in a checkpoint by `ftfoot train`.
-pub fn load_trained(path: &Path) -> Result<(FtFoot<f32>, TrainConfig), String> {
-    let meta = checkpoint::read_meta(path).map_err(|e| e.to_string())?;
-    let cfg: TrainConfig = match meta.extra.get("config") {
-        Some(s) => {
-            serde_json::from_str(s).map_err(|e| format!("{}: config: {e}", path.display()))?
-        }
-        None => TrainConfig::default(),
-    };
-    let model = FtFoot::<f32>::new(cfg.model).map_err(|e| e.to_string())?;
-    checkpoint::load(path, &model, None).map_err(|e| e.to_string())?;
-    Ok((model, cfg))
-}
-
 fn data_for(cfg: &TrainConfig, root: &Option<PathBuf>) -> DataConfig {
     let mut d = cfg.data.clone();
     if let Some(r) = root {
@@ -178,30 +167,37 @@ fn data_for(cfg: &TrainConfig, root: &Option<PathBuf>) -> DataConfig {
     d
 }
 
-pub fn run_eval(a: &EvalArgs) -> Result<(), String> {
+pub fn run_eval(a: &EvalArgs) -> Result<()> {
     let (model, cfg) = load_trained(&a.checkpoint)?;
-    let split =
-        Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
+    let split = Source::open(&data_for(&cfg, &a.data), &a.split, false)?;
     let ecfg = EvalConfig {
         threshold: a.threshold,
         ..EvalConfig::default()
     };
-    let report = evaluate(&model, &split, &ecfg, false).map_err(|e: TrainError| e.to_string())?;
-    std::fs::create_dir_all(&a.out).map_err(|e| e.to_string())?;
+    let report = evaluate(&model, &split, &ecfg, false)?;
+    std::fs::create_dir_all(&a.out).map_err(Error::io("create", &a.out))?;
     let scores = json!({
         "frames": report.frames, "threshold": a.threshold,
         "model": report.scores, "confusion": report.confusion,
         "baselines": report.baselines, "median_forward_ms": report.median_forward_ms,
     });
-    let pretty = serde_json::to_string_pretty(&scores).map_err(|e| e.to_string())?;
-    std::fs::write(a.out.join("scores.json"), &pretty).map_err(|e| e.to_string())?;
-    std::fs::write(a.out.join("sweep.csv"), report.sweep.to_csv()).map_err(|e| e.to_string())?;
+    let pretty = serde_json::to_string_pretty(&scores)?;
+    let write = |name: &str, text: &str| {
+        let path = a.out.join(name);
+        std::fs::write(&path, text).map_err(Error::io("write", path))
+    };
+    write("scores.json", &pretty)?;
+    write("sweep.csv", &report.sweep.to_csv())?;
     let points: Vec<(f64, f64)> = report
         .sweep
         .rows()
         .map(|(_, _, s)| (s.recall, s.precision))
         .collect();
-    precision_recall_png(&points, &a.out.join("pr_curve.png")).map_err(|e| e.to_string())?;
+    let curve = a.out.join("pr_curve.png");
+    precision_recall_png(&points, &curve).map_err(|source| Error::Image {
+        path: curve.clone(),
+        source,
+    })?;
     println!("frames {}  (threshold {})", report.frames, a.threshold);
     println!(
         "{:<22} {:>8} {:>9} {:>8} {:>8} {:>8}",
@@ -241,11 +237,10 @@ pub struct PredictArgs {
     pub out: PathBuf,
 }
 
-pub fn run_predict(a: &PredictArgs) -> Result<(), String> {
+pub fn run_predict(a: &PredictArgs) -> Result<()> {
     let (model, cfg) = load_trained(&a.checkpoint)?;
-    let split =
-        Source::open(&data_for(&cfg, &a.data), &a.split, false).map_err(|e| e.to_string())?;
-    let s = predict_to_pngs(&model, &split, &a.out, a.max_frames).map_err(|e| e.to_string())?;
+    let split = Source::open(&data_for(&cfg, &a.data), &a.split, false)?;
+    let s = predict_to_pngs(&model, &split, &a.out, a.max_frames)?;
     println!(
         "wrote {} frames to {}; median forward {:.1} ms/frame",
         s.frames,

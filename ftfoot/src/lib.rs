@@ -2,8 +2,11 @@
 
 pub mod cli;
 pub mod data;
+pub mod error;
 pub mod eval;
 pub mod loss;
 pub mod model;
 pub mod train;
 pub mod world;
+
+pub use error::{Error, Result};

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use ftfoot::train::source::DataConfig;
-use ftfoot::train::{train, TrainConfig};
+use ftfoot::data::DataConfig;
+use ftfoot::train::{train, SelectionMetric, TrainConfig};
 use ftfoot::world::{generate, GenerateConfig, Layout};
 
 fn world(root: &Path) {
@@ -53,7 +53,7 @@ fn a_short_run_logs_checkpoints_reproduces_and_resumes() {
     let a = config(&root, base.join("a"));
     let summary = train(&a, true).unwrap();
     assert_eq!((summary.epochs_done, summary.steps), (2, 4));
-    assert_eq!(summary.metric, "iou");
+    assert_eq!(summary.metric, SelectionMetric::Iou);
     let iou = summary.best_metric.unwrap();
     assert!((0.0..=1.0).contains(&iou));
     for f in [

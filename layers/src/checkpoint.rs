@@ -2,8 +2,10 @@
 //! name (so a file saved by PyTorch's `safetensors.torch.save_file(model.state_dict())` with the
 //! same names loads, and ours load in PyTorch), plus, optionally, the optimizer: its slot
 //! buffers as tensors named `optimizer/<param name>/<slot>` (the `/` keeps them apart from any
-//! dotted module name) and its rule, groups and step counts, with epoch and step, as JSON in
-//! the header metadata. safetensors is plain data: loading never runs code.
+//! dotted module name) and its rule, groups and step counts as JSON in the header metadata.
+//! The caller's own metadata (epoch and step, or any serde struct) goes into the header too,
+//! each field under its own key as JSON text. safetensors is plain data: loading never runs
+//! code.
 //!
 //! Saving writes a temporary file in the same folder and renames it over the target, so a
 //! crash never leaves a half-written checkpoint. Loading checks every name, shape and dtype
@@ -16,7 +18,10 @@ use std::path::Path;
 
 use autograd::{Float, Tensor};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView, View};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
+use serde_json::Value;
 
 use crate::module::{Entry, Module};
 use crate::optim::{Optimizer, ParamGroup, ParamState, Rule};
@@ -24,14 +29,17 @@ use crate::{Error, Result};
 
 const FORMAT: &str = "footprints-checkpoint-1";
 const OPTIMIZER_PREFIX: &str = "optimizer/";
+/// Header keys of the file format itself, not available to the caller's metadata.
+const RESERVED_KEYS: [&str; 2] = ["format", "optimizer"];
 
-/// Where training stood when the checkpoint was written, and any extra notes (config, RNG
-/// state, metric) as strings.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// Where training stood when the checkpoint was written: the metadata of callers that keep
+/// nothing else. Those that do save their own serde struct instead.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CheckpointMeta {
+    #[serde(default)]
     pub epoch: u64,
+    #[serde(default)]
     pub step: u64,
-    pub extra: BTreeMap<String, String>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -80,12 +88,13 @@ fn raw_float<T: Float>(t: &Tensor<T>) -> Raw {
     }
 }
 
-/// Writes `module` (and `optimizer`, if given) to `path` atomically.
-pub fn save<T: Float>(
+/// Writes `module` (and `optimizer`, if given) to `path` atomically, with `meta` (a struct,
+/// such as [`CheckpointMeta`]) in the header.
+pub fn save<T: Float, M: Serialize>(
     path: &Path,
     module: &dyn Module<T>,
     optimizer: Option<&Optimizer<T>>,
-    meta: &CheckpointMeta,
+    meta: &M,
 ) -> Result<()> {
     let mut tensors: Vec<(String, Raw)> = Vec::new();
     for (name, entry) in module.state_entries() {
@@ -101,10 +110,8 @@ pub fn save<T: Float>(
         };
         tensors.push((name, raw));
     }
-    let mut header: HashMap<String, String> = meta.extra.clone().into_iter().collect();
+    let mut header = header_from(path, meta)?;
     header.insert("format".into(), FORMAT.into());
-    header.insert("epoch".into(), meta.epoch.to_string());
-    header.insert("step".into(), meta.step.to_string());
     if let Some(opt) = optimizer {
         let mut steps = BTreeMap::new();
         for (name, p) in module.named_parameters() {
@@ -153,39 +160,62 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-/// The epoch, step and extra metadata of a checkpoint, without loading any tensor (to read
-/// the config a model must be built with before its weights can be loaded).
-pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
+/// The caller's metadata of a checkpoint, without loading any tensor (to read the config a
+/// model must be built with before its weights can be loaded).
+pub fn read_meta<M: DeserializeOwned>(path: &Path) -> Result<M> {
     let bytes = std::fs::read(path).map_err(|e| Error::file(path, e.to_string()))?;
     let (_, header) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| Error::file(path, format!("not a safetensors file: {e}")))?;
-    Ok(meta_from(header.metadata().clone().unwrap_or_default()))
+    meta_from(path, header.metadata().clone().unwrap_or_default())
 }
 
-fn meta_from(metadata: HashMap<String, String>) -> CheckpointMeta {
-    let number = |key: &str| metadata.get(key).and_then(|v| v.parse().ok()).unwrap_or(0);
-    let (epoch, step) = (number("epoch"), number("step"));
-    let extra = metadata
+/// Each field of `meta` under its own key, as the JSON text it serialises to.
+fn header_from<M: Serialize>(path: &Path, meta: &M) -> Result<HashMap<String, String>> {
+    let json = serde_json::to_string(meta).map_err(|e| Error::metadata(path, e))?;
+    let fields: BTreeMap<String, Box<RawValue>> =
+        serde_json::from_str(&json).map_err(|e| Error::metadata(path, e))?;
+    let mut header = HashMap::new();
+    for (key, value) in fields {
+        if RESERVED_KEYS.contains(&key.as_str()) {
+            return Err(Error::file(
+                path,
+                format!("metadata key {key:?} is reserved"),
+            ));
+        }
+        header.insert(key, value.get().to_string());
+    }
+    Ok(header)
+}
+
+/// The caller's metadata from the header. A value that is not JSON text is read as a string
+/// (files from other tools hold plain strings).
+fn meta_from<M: DeserializeOwned>(path: &Path, header: HashMap<String, String>) -> Result<M> {
+    let fields = header
         .into_iter()
-        .filter(|(k, _)| !["format", "epoch", "step", "optimizer"].contains(&k.as_str()))
+        .filter(|(key, _)| !RESERVED_KEYS.contains(&key.as_str()))
+        .map(|(key, text)| {
+            let value = serde_json::from_str::<Value>(&text).unwrap_or(Value::String(text));
+            (key, value)
+        })
         .collect();
-    CheckpointMeta { epoch, step, extra }
+    serde_json::from_value(Value::Object(fields)).map_err(|e| Error::metadata(path, e))
 }
 
 /// Loads the module's entries from `path` (and the optimizer's state, if given). Every
 /// mismatch (missing, unexpected, wrong shape or dtype) is reported together and nothing is
-/// changed unless all entries fit. Returns the epoch, step and extra metadata saved.
-pub fn load<T: Float>(
+/// changed unless all entries fit. Returns the caller's metadata saved with them.
+pub fn load<T: Float, M: DeserializeOwned>(
     path: &Path,
     module: &dyn Module<T>,
     optimizer: Option<&mut Optimizer<T>>,
-) -> Result<CheckpointMeta> {
+) -> Result<M> {
     let bytes = std::fs::read(path).map_err(|e| Error::file(path, e.to_string()))?;
     let file = SafeTensors::deserialize(&bytes)
         .map_err(|e| Error::file(path, format!("not a safetensors file: {e}")))?;
     let (_, header) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| Error::file(path, format!("not a safetensors file: {e}")))?;
     let metadata: HashMap<String, String> = header.metadata().clone().unwrap_or_default();
+    let meta = meta_from(path, metadata.clone())?;
 
     let mut problems = Vec::new();
     let entries = module.state_entries();
@@ -251,7 +281,7 @@ pub fn load<T: Float>(
             }
         }
     }
-    Ok(meta_from(metadata))
+    Ok(meta)
 }
 
 type SavedOptimizer<T> = (Vec<ParamGroup>, Vec<(String, ParamState<T>)>);

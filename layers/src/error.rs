@@ -19,6 +19,13 @@ pub enum Error {
         path: PathBuf,
         problems: Vec<String>,
     },
+    /// Checkpoint metadata that does not (de)serialise as the caller's type.
+    #[error("{path}: checkpoint metadata: {source}")]
+    Metadata {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
     /// A file that cannot be read or written as a checkpoint.
     #[error("{path}: {message}")]
     File { path: PathBuf, message: String },
@@ -45,6 +52,13 @@ impl Error {
         Error::File {
             path: path.to_path_buf(),
             message: message.into(),
+        }
+    }
+
+    pub(crate) fn metadata(path: &std::path::Path, source: serde_json::Error) -> Self {
+        Error::Metadata {
+            path: path.to_path_buf(),
+            source,
         }
     }
 

@@ -18,7 +18,7 @@ use autograd::{Float, Tape, Tensor};
 use crate::basic::{Basic2d, Basic2dLocal};
 use crate::batch_norm::{BatchNorm2d, BnConfig};
 use crate::conv::Conv2d;
-use crate::fusion::{Fused, Fusion};
+use crate::fusion::{check_pair, Fused, Fusion};
 use crate::init::Init;
 use crate::module::{child, require, Entry, Forward, Module};
 use crate::Result;
@@ -110,24 +110,4 @@ impl<T: Float> Fusion<T> for GuideFilterLayer<T> {
             confidence,
         })
     }
-}
-
-/// X and G must both be (B, C, H, W) with the layer's C.
-pub(crate) fn check_pair<T: Float>(
-    module: &'static str,
-    x: &Tensor<T>,
-    g: &Tensor<T>,
-    channels: usize,
-) -> Result<()> {
-    if x.shape() != g.shape() || x.rank() != 4 || x.shape()[1] != channels {
-        return Err(crate::Error::config(
-            module,
-            format!(
-                "input {:?} and guidance {:?} must both be (B, {channels}, H, W)",
-                x.shape(),
-                g.shape()
-            ),
-        ));
-    }
-    Ok(())
 }

@@ -49,7 +49,7 @@ pub use checkpoint::CheckpointMeta;
 pub use conv::{Conv2d, ConvTranspose2d};
 pub use dropout::Dropout2d;
 pub use error::{Error, Result};
-pub use fusion::{Fused, Fusion, FusionKind};
+pub use fusion::{Fused, Fusion};
 pub use guide_filter::GuideFilterLayer;
 pub use init::Init;
 pub use linear::Linear;

@@ -6,8 +6,7 @@ use autograd::{Float, Tape, Tensor};
 
 use crate::basic::Basic2d;
 use crate::batch_norm::BnConfig;
-use crate::fusion::{Fused, Fusion};
-use crate::guide_filter::check_pair;
+use crate::fusion::{check_pair, Fused, Fusion};
 use crate::init::Init;
 use crate::module::{child, require, Entry, Forward, Module};
 use crate::Result;

@@ -4,8 +4,8 @@
 
 use autograd::{Tape, Tensor};
 use layers::{
-    Basic2d, Basic2dTrans, BasicBlock, BnConfig, Dropout2d, Forward, FusionKind, Init, Layer,
-    Module, RandomWalk,
+    Basic2d, Basic2dTrans, BasicBlock, BnConfig, Dropout2d, Forward, Fusion, GuideFilterLayer,
+    Init, Layer, Module, RandomWalk, StandardFusion,
 };
 
 fn x(shape: &[usize]) -> Tensor<f32> {
@@ -51,24 +51,37 @@ fn fusions_keep_the_shape_at_every_slot() {
     let mut init = Init::new(0);
     let tape = Tape::new();
     let _off = tape.no_grad();
-    for kind in [FusionKind::Gfl, FusionKind::Guide, FusionKind::Standard] {
+    // (name, has a confidence map, build for C channels)
+    type Build = fn(usize, BnConfig, &mut Init) -> Box<dyn Fusion<f32>>;
+    let fusions: [(&str, bool, Build); 3] = [
+        ("gfl", true, |c, bn, init| {
+            Box::new(GuideFilterLayer::new(c, true, bn, init).unwrap())
+        }),
+        ("guide", false, |c, bn, init| {
+            Box::new(GuideFilterLayer::new(c, false, bn, init).unwrap())
+        }),
+        ("standard", false, |c, bn, init| {
+            Box::new(StandardFusion::new(c, bn, init).unwrap())
+        }),
+    ];
+    for (kind, confident, build) in fusions {
         // guide4 at its real size, guide1..3 at an eighth (their real sizes are 180x320 etc.).
         for (c, h, w) in [(16, 23, 40), (32, 12, 20), (64, 6, 10), (64, 23, 40)] {
-            let f = kind.build::<f32>(c, bn, &mut init).unwrap();
+            let f = build(c, bn, &mut init);
             let out = f.fuse(&tape, &x(&[1, c, h, w]), &x(&[1, c, h, w])).unwrap();
-            assert_eq!(out.output.shape(), &[1, c, h, w], "{kind:?} C={c}");
+            assert_eq!(out.output.shape(), &[1, c, h, w], "{kind} C={c}");
             match &out.confidence {
                 Some(m) => {
-                    assert_eq!(kind, FusionKind::Gfl);
+                    assert!(confident, "{kind} has a confidence map");
                     assert_eq!(m.shape(), &[1, 2, h, w]);
                     // A softmax over 2 channels: each pixel's weights sum to 1.
                     let s = m.sum_axes(&[1], false).unwrap();
                     assert!(s.data().iter().all(|v| (v - 1.0).abs() < 1e-5));
                 }
-                None => assert_ne!(kind, FusionKind::Gfl),
+                None => assert!(!confident, "{kind} has no confidence map"),
             }
         }
-        let f = kind.build::<f32>(16, bn, &mut init).unwrap();
+        let f = build(16, bn, &mut init);
         assert!(f
             .fuse(&tape, &x(&[1, 16, 4, 4]), &x(&[1, 16, 4, 5]))
             .is_err());

@@ -3,8 +3,23 @@
 //! the model built from them reproduces those names, and the parameter counts agree.
 
 use layers::{
-    Basic2d, Basic2dTrans, BasicBlock, BnConfig, Entry, FusionKind, Init, Layer, Module, RandomWalk,
+    Basic2d, Basic2dTrans, BasicBlock, BnConfig, Entry, Fusion, GuideFilterLayer, Init, Layer,
+    Module, RandomWalk, StandardFusion,
 };
+
+type BuildFusion = fn(usize, BnConfig, &mut Init) -> Box<dyn Fusion<f32>>;
+
+fn gfl(c: usize, bn: BnConfig, init: &mut Init) -> Box<dyn Fusion<f32>> {
+    Box::new(GuideFilterLayer::new(c, true, bn, init).unwrap())
+}
+
+fn guide(c: usize, bn: BnConfig, init: &mut Init) -> Box<dyn Fusion<f32>> {
+    Box::new(GuideFilterLayer::new(c, false, bn, init).unwrap())
+}
+
+fn standard(c: usize, bn: BnConfig, init: &mut Init) -> Box<dyn Fusion<f32>> {
+    Box::new(StandardFusion::new(c, bn, init).unwrap())
+}
 
 /// (name, shape) of every line of the listing whose name starts with `prefix.`.
 fn reference(file: &str, prefix: &str) -> Vec<(String, Vec<usize>)> {
@@ -73,24 +88,25 @@ fn extraction_units_are_named_as_the_reference() {
 fn fusions_are_named_and_sized_as_the_reference() {
     let bn = BnConfig::reference();
     let mut init = Init::new(0);
-    for (kind, file) in [
-        (FusionKind::Gfl, "GFL4-state-dict.txt"),
-        (FusionKind::Guide, "GUIDE4-state-dict.txt"),
-        (FusionKind::Standard, "STANDARD4-state-dict.txt"),
-    ] {
+    let fusions: [(BuildFusion, &str); 3] = [
+        (gfl, "GFL4-state-dict.txt"),
+        (guide, "GUIDE4-state-dict.txt"),
+        (standard, "STANDARD4-state-dict.txt"),
+    ];
+    for (build, file) in fusions {
         for (slot, c) in [
             ("guide1", 16),
             ("guide2", 32),
             ("guide3", 64),
             ("guide4", 64),
         ] {
-            let f = kind.build::<f32>(c, bn, &mut init).unwrap();
+            let f = build(c, bn, &mut init);
             assert_same(f.as_ref(), file, slot);
         }
     }
     // Section 2.10: GFL sizes 19,026 / 90,786 / 490,818 for C = 16 / 32 / 64.
     for (c, n) in [(16, 19_026), (32, 90_786), (64, 490_818)] {
-        let f = FusionKind::Gfl.build::<f32>(c, bn, &mut init).unwrap();
+        let f = gfl(c, bn, &mut init);
         assert_eq!(f.num_parameters(), n, "GFL C={c}");
     }
 }

@@ -157,21 +157,14 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
     cfg
 }
 
-fn run_generate(a: &GenerateArgs) -> Result<(), String> {
+fn run_generate(a: &GenerateArgs) -> ftfoot::Result<()> {
     let cfg = generate_config(a);
-    eprintln!(
-        "{}",
-        serde_json::to_string_pretty(&cfg).map_err(|e| e.to_string())?
-    );
+    eprintln!("{}", serde_json::to_string_pretty(&cfg)?);
     let bar = ProgressBar::new(cfg.frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} frames ({eta} left)",
-        )
-        .map_err(|e| e.to_string())?,
-    );
-    let summary =
-        generate(&cfg, &a.out, &|done| bar.set_position(done as u64)).map_err(|e| e.to_string())?;
+    bar.set_style(ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} frames ({eta} left)",
+    )?);
+    let summary = generate(&cfg, &a.out, &|done| bar.set_position(done as u64))?;
     bar.finish();
     eprintln!(
         "wrote {} frames, {:.1} m driven, into {}",
@@ -200,7 +193,7 @@ fn main() -> ExitCode {
 fn run(cli: &Cli) -> ExitCode {
     let result = match &cli.command {
         Command::Generate(a) => run_generate(a),
-        Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(|e| e.to_string()),
+        Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(ftfoot::Error::from),
         Command::Train(a) => ftfoot::cli::run_train(a),
         Command::Eval(a) => ftfoot::cli::run_eval(a),
         Command::Predict(a) => ftfoot::cli::run_predict(a),
@@ -208,7 +201,7 @@ fn run(cli: &Cli) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("{}", ftfoot::error::chain(&e));
             ExitCode::FAILURE
         }
     }

@@ -40,6 +40,7 @@ mod rellis_files;
 pub mod report;
 pub mod resize;
 pub mod sample;
+pub mod source;
 
 pub use calib::Calibration;
 pub use depth::{Collision, DepthImage, DepthScale};
@@ -54,3 +55,4 @@ pub use rellis::{RellisConfig, RellisDataset};
 pub use report::{Problem, ScanReport};
 pub use resize::{Filter, ImageU8};
 pub use sample::{build_sample, Sample, SampleConfig};
+pub use source::{DataConfig, DatasetLayout, Source};

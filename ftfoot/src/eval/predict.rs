@@ -9,9 +9,9 @@ use image::{GrayImage, Luma, Rgb, RgbImage};
 use layers::Module;
 
 use crate::data::{FrameSource, Sample};
+use crate::error::{Error, Result};
 use crate::eval::run::traversable_probability;
 use crate::model::FtFoot;
-use crate::train::TrainError;
 
 pub struct PredictSummary {
     pub frames: usize,
@@ -26,11 +26,8 @@ pub fn predict_to_pngs(
     split: &dyn FrameSource,
     out: &Path,
     max_frames: usize,
-) -> Result<PredictSummary, TrainError> {
-    std::fs::create_dir_all(out).map_err(|source| TrainError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
+) -> Result<PredictSummary> {
+    std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
     model.eval();
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
@@ -67,10 +64,10 @@ pub fn predict_to_pngs(
     })
 }
 
-fn save(img: image::DynamicImage, path: &Path) -> Result<(), TrainError> {
-    img.save(path).map_err(|e| TrainError::Io {
+fn save(img: image::DynamicImage, path: &Path) -> Result<()> {
+    img.save(path).map_err(|source| Error::Image {
         path: path.to_path_buf(),
-        source: std::io::Error::other(e.to_string()),
+        source,
     })
 }
 

@@ -10,10 +10,10 @@ use indicatif::ProgressBar;
 use layers::Module;
 use serde::Serialize;
 
-use crate::data::{FrameSource, Sample};
+use crate::data::{FrameSource, Sample, Source};
+use crate::error::Result;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
 use crate::model::FtFoot;
-use crate::train::source::Source;
 
 #[derive(Clone, Debug)]
 pub struct EvalConfig {
@@ -73,7 +73,7 @@ pub fn evaluate(
     split: &Source,
     cfg: &EvalConfig,
     quiet: bool,
-) -> Result<EvalReport, crate::train::TrainError> {
+) -> Result<EvalReport> {
     model.eval();
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();

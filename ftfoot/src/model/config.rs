@@ -1,8 +1,9 @@
 //! What selects a model variant: the fusion (GFL4, GUIDE4, STANDARD4), the width and the norm.
 
-use layers::fusion::FusionKind;
 use layers::BnConfig;
 use serde::{Deserialize, Serialize};
+
+use crate::model::fusion_kind::FusionKind;
 
 /// The reference's model names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -6,11 +6,12 @@
 
 use autograd::{Float, Tape, Tensor};
 use layers::basic::Basic2dTrans;
-use layers::fusion::{Fusion, FusionKind};
+use layers::fusion::Fusion;
 use layers::resnet::Layer;
 use layers::{child, BnConfig, Entry, Forward, Init, Module};
 
 use crate::model::crop_like;
+use crate::model::fusion_kind::FusionKind;
 
 pub struct FusionOutput<T: Float> {
     /// dc4_3 (B, 16 bc, 2 ceil(H/16), 2 ceil(W/16)): the input of the random walk.

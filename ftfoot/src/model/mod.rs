@@ -9,11 +9,13 @@ pub mod config;
 pub mod extraction;
 pub mod fsm;
 pub mod fusion;
+pub mod fusion_kind;
 
 use autograd::{Float, Tape, Tensor};
 use layers::{Entry, Init, Module};
 
 pub use config::{ModelConfig, Variant};
+pub use fusion_kind::FusionKind;
 
 use extraction::Extraction;
 use fsm::Fsm;

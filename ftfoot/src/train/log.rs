@@ -4,28 +4,37 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use autograd::{Float, Gradients};
 use layers::Module;
 
+use crate::error::{Error, Result};
+
 pub struct JsonlLog {
+    path: PathBuf,
     out: BufWriter<File>,
 }
 
 impl JsonlLog {
     /// Appends to `path` (a resumed run continues its log).
-    pub fn open(path: &Path) -> std::io::Result<Self> {
+    pub fn open(path: &Path) -> Result<Self> {
         let f = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
-            .open(path)?;
+            .open(path)
+            .map_err(Error::io("open", path))?;
         Ok(JsonlLog {
+            path: path.to_path_buf(),
             out: BufWriter::new(f),
         })
     }
 
-    pub fn write(&mut self, record: &serde_json::Value) -> std::io::Result<()> {
+    pub fn write(&mut self, record: &serde_json::Value) -> Result<()> {
+        self.append(record).map_err(Error::io("write", &self.path))
+    }
+
+    fn append(&mut self, record: &serde_json::Value) -> std::io::Result<()> {
         serde_json::to_writer(&mut self.out, record)?;
         self.out.write_all(b"\n")?;
         self.out.flush()

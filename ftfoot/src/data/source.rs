@@ -1,4 +1,5 @@
-//! The datasets a run can read, behind one type the epoch loader serves.
+//! The datasets a run can read, and where they are, behind one type the epoch loader serves
+//! to training and evaluation alike.
 
 use std::path::{Path, PathBuf};
 

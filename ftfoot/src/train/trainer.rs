@@ -1,0 +1,346 @@
+//! The training loop: a [`Trainer`] owns the model, the optimizer and its schedule, the log
+//! and the best metric so far; [`train`] runs it epoch by epoch.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use autograd::Tape;
+use indicatif::{ProgressBar, ProgressStyle};
+use layers::optim::{Optimizer, Rule, Schedule};
+use layers::Module;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use serde_json::json;
+
+use crate::data::{EpochLoader, FrameSource, LoaderConfig, Source};
+use crate::error::{Error, Result};
+use crate::eval::run::{evaluate, EvalConfig};
+use crate::model::FtFoot;
+use crate::train::batch::Batch;
+use crate::train::checkpointing::{self, Checkpoints, RunState};
+use crate::train::config::TrainConfig;
+use crate::train::log::{self, JsonlLog};
+use crate::train::selection::SelectionMetric;
+use crate::train::selfsup::Transform;
+use crate::train::step::{step_losses, LossValues, StepInput};
+
+/// What a finished run reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainSummary {
+    pub epochs_done: usize,
+    pub steps: u64,
+    pub best_metric: Option<f64>,
+    pub metric: SelectionMetric,
+    pub seconds: f64,
+    pub skipped_frames: usize,
+}
+
+/// Trains as configured; `quiet` hides the progress bars (tests).
+pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary> {
+    cfg.validate()?;
+    let start = Instant::now();
+    let mut trainer = Trainer::new(cfg, quiet)?;
+    let out_of_time = || {
+        cfg.time_budget_seconds()
+            .is_some_and(|b| start.elapsed().as_secs_f64() > b)
+    };
+    for epoch in trainer.epochs_done..cfg.epochs {
+        let (sums, stopped) = trainer.train_epoch(epoch, &out_of_time)?;
+        trainer.finish_epoch(epoch, &sums)?;
+        if stopped {
+            break;
+        }
+    }
+    Ok(TrainSummary {
+        epochs_done: trainer.epochs_done,
+        steps: trainer.step,
+        best_metric: trainer.best,
+        metric: trainer.metric,
+        seconds: start.elapsed().as_secs_f64(),
+        skipped_frames: trainer.skipped,
+    })
+}
+
+/// A run in progress.
+struct Trainer<'a> {
+    cfg: &'a TrainConfig,
+    quiet: bool,
+    train_set: Arc<Source>,
+    val_set: Option<Source>,
+    metric: SelectionMetric,
+    model: FtFoot<f32>,
+    optimizer: Optimizer<f32>,
+    schedule: Schedule,
+    checkpoints: Checkpoints,
+    log: JsonlLog,
+    tape: Tape<f32>,
+    /// Optimizer steps over the whole run.
+    step: u64,
+    best: Option<f64>,
+    epochs_done: usize,
+    skipped: usize,
+}
+
+/// The summed losses of an epoch's steps.
+#[derive(Default)]
+struct EpochSums {
+    sum: LossValues,
+    steps: usize,
+}
+
+impl EpochSums {
+    fn add(&mut self, v: &LossValues) {
+        let s = &mut self.sum;
+        for (acc, v) in [
+            (&mut s.ss, v.ss),
+            (&mut s.se, v.se),
+            (&mut s.ce, v.ce),
+            (&mut s.sn, v.sn),
+            (&mut s.total, v.total),
+        ] {
+            *acc += v;
+        }
+        self.steps += 1;
+    }
+
+    fn mean(&self, v: f64) -> f64 {
+        v / self.steps.max(1) as f64
+    }
+}
+
+/// What one optimizer step measured.
+struct Stepped {
+    values: LossValues,
+    transform: Transform,
+    grad_norms: Option<std::collections::BTreeMap<String, f64>>,
+}
+
+impl<'a> Trainer<'a> {
+    /// Writes the config beside the outputs, opens the data, builds the model and optimizer,
+    /// and continues from `last.safetensors` if the config says to resume and it exists.
+    fn new(cfg: &'a TrainConfig, quiet: bool) -> Result<Self> {
+        std::fs::create_dir_all(&cfg.out).map_err(Error::io("create", &cfg.out))?;
+        let cfg_path = cfg.out.join("config.toml");
+        let text = toml::to_string_pretty(cfg)?;
+        std::fs::write(&cfg_path, text).map_err(Error::io("write", &cfg_path))?;
+
+        let train_set = Arc::new(Source::open(&cfg.data, &cfg.data.train_split, true)?);
+        if train_set.is_empty() {
+            return Err(Error::Config(format!(
+                "no training frames with footprints under {}",
+                train_set.root().display()
+            )));
+        }
+        let val_set = Source::open(&cfg.data, &cfg.data.val_split, false).ok();
+
+        let model = FtFoot::<f32>::new(cfg.model)?;
+        let mut optimizer = Optimizer::no_decay_for_1d(
+            Rule::adamw(),
+            &model,
+            cfg.optim.lr,
+            cfg.optim.weight_decay,
+        )?;
+        let checkpoints = Checkpoints::new(&cfg.out);
+        let last = checkpoints.last();
+        let (mut epochs_done, mut step, mut best) = (0, 0, None);
+        if cfg.resume && last.exists() {
+            let state = checkpointing::resume(&last, &model, &mut optimizer)?;
+            (epochs_done, step, best) = (state.epoch as usize, state.step, state.best_metric);
+            eprintln!(
+                "resumed from {} at epoch {epochs_done}, step {step}",
+                last.display()
+            );
+        }
+        let log = JsonlLog::open(&cfg.out.join("log.jsonl"))?;
+        Ok(Trainer {
+            cfg,
+            quiet,
+            metric: SelectionMetric::for_validation(val_set.as_ref()),
+            train_set,
+            val_set,
+            model,
+            optimizer,
+            schedule: Schedule::MultiStep {
+                milestones: cfg.optim.milestones.clone(),
+                gamma: cfg.optim.gamma,
+            },
+            checkpoints,
+            log,
+            tape: Tape::new(),
+            step,
+            best,
+            epochs_done,
+            skipped: 0,
+        })
+    }
+
+    /// One epoch of steps (at most `max_steps_per_epoch`); also true if `out_of_time` stopped
+    /// it early.
+    fn train_epoch(
+        &mut self,
+        epoch: usize,
+        out_of_time: &dyn Fn() -> bool,
+    ) -> Result<(EpochSums, bool)> {
+        let cfg = self.cfg;
+        let lr = self.schedule.lr(cfg.optim.lr, epoch);
+        let schedule = &self.schedule;
+        self.optimizer
+            .set_lr_with(|initial| schedule.lr(initial, epoch));
+        self.model.train();
+        let loader_cfg = LoaderConfig {
+            seed: cfg.seed,
+            shuffle: true,
+            prefetch: 4,
+            skip_bad_frames: cfg.data.skip_bad_frames,
+        };
+        let mut loader = EpochLoader::new(Arc::clone(&self.train_set), &loader_cfg, epoch as u64);
+        let planned = match cfg.max_steps_per_epoch {
+            0 => loader.planned(),
+            m => m.min(loader.planned()),
+        };
+        let prefix = format!("epoch {}/{}", epoch + 1, cfg.epochs);
+        let bar = progress(self.quiet, planned as u64, &prefix);
+        let epoch_start = Instant::now();
+        let mut sums = EpochSums::default();
+        let mut pending = Vec::with_capacity(cfg.batch_size);
+        let (mut seen, mut stopped) = (0, false);
+        while seen < planned {
+            let Some(sample) = loader.next() else { break };
+            seen += 1;
+            pending.push(sample?);
+            if pending.len() < cfg.batch_size && seen < planned {
+                continue;
+            }
+            let batch = Batch::stack(&pending)?;
+            pending.clear();
+            let Stepped {
+                values,
+                transform,
+                grad_norms,
+            } = self.optimize(&batch, epoch, sums.steps)?;
+            sums.add(&values);
+            let rate = (sums.steps * cfg.batch_size) as f64 / epoch_start.elapsed().as_secs_f64();
+            bar.set_message(format!(
+                "loss {:.4} (ss {:.4} se {:.4} ce {:.4} sn {:.4}) {rate:.2} samples/s",
+                values.total, values.ss, values.se, values.ce, values.sn
+            ));
+            bar.inc(batch.names.len() as u64);
+            let mut record = json!({
+                "kind": "step", "epoch": epoch, "step": self.step, "lr": lr,
+                "loss": values, "transform": transform, "samples_per_s": rate,
+                "frames": batch.names,
+            });
+            if let Some(n) = grad_norms {
+                record["grad_norms"] = json!(n);
+            }
+            self.log.write(&record)?;
+            if out_of_time() {
+                stopped = true;
+                break;
+            }
+        }
+        bar.finish_and_clear();
+        self.skipped += loader.skipped().len();
+        self.epochs_done = epoch + 1;
+        Ok((sums, stopped))
+    }
+
+    /// Both forwards, the losses, their gradients and an optimizer step on `batch`; a loss
+    /// that is not finite stops the run (`step_in_epoch` says where).
+    fn optimize(&mut self, batch: &Batch, epoch: usize, step_in_epoch: usize) -> Result<Stepped> {
+        let cfg = self.cfg;
+        // The draws derive from (seed, step) alone, so a resumed run draws as a straight one.
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ self.step.wrapping_mul(0x9E37_79B9));
+        let transform = Transform::draw(&mut rng, cfg.data.height, cfg.data.width);
+        self.tape.clear();
+        let input = StepInput {
+            rgbd: &batch.rgbd,
+            normals: &batch.normals,
+            footprint: &batch.footprint,
+            entropy_weight: None,
+        };
+        let (terms, _) = step_losses(&self.model, &self.tape, &input, transform)?;
+        if let Some(term) = terms.first_non_finite() {
+            let last = self.checkpoints.last();
+            return Err(Error::NonFinite {
+                term,
+                value: terms.values(&cfg.loss).map_or(f64::NAN, |v| v.total),
+                epoch,
+                step: step_in_epoch,
+                checkpoint: if last.exists() {
+                    last.display().to_string()
+                } else {
+                    "none (no epoch finished)".into()
+                },
+            });
+        }
+        let values = terms.values(&cfg.loss)?;
+        let total = terms.total(&cfg.loss)?;
+        let grads = self.tape.backward(&total)?;
+        let grad_norms = cfg
+            .log_gradient_norms
+            .then(|| log::gradient_norms(&self.model, &grads));
+        self.optimizer.step(&self.model, &grads)?;
+        self.step += 1;
+        Ok(Stepped {
+            values,
+            transform,
+            grad_norms,
+        })
+    }
+
+    /// Validation, the epoch's checkpoints (epoch, last, and best) and its log line.
+    fn finish_epoch(&mut self, epoch: usize, sums: &EpochSums) -> Result<()> {
+        let value = match (&self.val_set, self.metric) {
+            (Some(val), SelectionMetric::Iou) => {
+                evaluate(&self.model, val, &EvalConfig::default(), self.quiet)?
+                    .scores
+                    .iou
+            }
+            _ => sums.mean(sums.sum.total),
+        };
+        let improved = self.metric.improves(value, self.best);
+        if improved {
+            self.best = Some(value);
+        }
+        let state = RunState {
+            epoch: epoch as u64 + 1,
+            step: self.step,
+            dropout_calls: self.model.dropout().calls(),
+            best_metric: self.best,
+            config: self.cfg.clone(),
+        };
+        self.checkpoints
+            .save_epoch(&self.model, &self.optimizer, &state, improved)?;
+        let (s, mean) = (&sums.sum, |v: f64| sums.mean(v));
+        self.log.write(&json!({
+            "kind": "epoch", "epoch": epoch, "steps": sums.steps,
+            "mean_loss": {"ss": mean(s.ss), "se": mean(s.se), "ce": mean(s.ce), "sn": mean(s.sn), "total": mean(s.total)},
+            "metric": self.metric, "value": value, "best": self.best,
+        }))?;
+        if !self.quiet {
+            eprintln!(
+                "epoch {}: mean loss {:.4}, validation {} {value:.4}",
+                epoch + 1,
+                mean(s.total),
+                self.metric
+            );
+        }
+        Ok(())
+    }
+}
+
+fn progress(quiet: bool, len: u64, prefix: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    if let Ok(style) =
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {elapsed_precise} {msg}")
+    {
+        bar.set_style(style);
+    }
+    bar.set_prefix(prefix.to_string());
+    bar
+}
