@@ -53,7 +53,8 @@ fn assert_close(what: &str, got: &Tensor<f64>, want: &Tensor<f64>) {
 /// Loads `<name>.state.safetensors` into `module`, then checks eval output, train output,
 /// input and parameter gradients and running statistics against `<name>.io.safetensors`.
 fn check_against_torch(name: &str, module: &dyn Module<f64>, n_inputs: usize, forward: &Run) {
-    checkpoint::load(&fixture(&format!("{name}.state.safetensors")), module, None).unwrap();
+    let state = fixture(&format!("{name}.state.safetensors"));
+    let _: checkpoint::CheckpointMeta = checkpoint::load(&state, module, None).unwrap();
     let io = read_io(&format!("{name}.io.safetensors"));
     let inputs: Vec<Tensor<f64>> = (0..n_inputs)
         .map(|i| io[&format!("input.{i}")].clone())
