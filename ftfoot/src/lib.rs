@@ -3,6 +3,7 @@
 pub mod cli;
 pub mod data;
 pub mod eval;
+pub mod formats;
 pub mod loss;
 pub mod model;
 pub mod train;

@@ -7,14 +7,20 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use data_support::{write, TempDir};
-use ftfoot::data::lidar::{read_scan, write_scan};
-use ftfoot::data::poses::{format_kitti_poses, read_kitti_poses};
 use ftfoot::data::{
     footprint_mask, DataError, DepthImage, EpochLoader, FootprintConfig, FrameSource, LidarPoint,
     LoaderConfig, NormalConfig, OrfdConfig, OrfdDataset, Problem, RellisConfig, RellisDataset,
     SampleConfig,
 };
+use ftfoot::formats::kitti_scan::{read_scan, write_scan};
+use ftfoot::formats::poses::{format_poses, read_kitti_poses, PoseDigits, PoseFormat};
+use ftfoot::formats::FormatError;
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion};
+
+/// The 4-value scan records of `points`.
+fn records(points: &[LidarPoint]) -> Vec<[f32; 4]> {
+    points.iter().map(LidarPoint::record).collect()
+}
 
 const W: u32 = 48;
 const H: u32 = 30;
@@ -53,7 +59,11 @@ fn write_rellis(root: &Path) -> PathBuf {
     );
     write(
         &seq.join("poses.txt"),
-        format_kitti_poses(&straight_poses(3, 0.5, 0)),
+        format_poses(
+            &straight_poses(3, 0.5, 0),
+            PoseFormat::Kitti,
+            PoseDigits::RoundTrip,
+        ),
     );
     let mut ground = Vec::new();
     for i in 0..60 {
@@ -82,7 +92,7 @@ fn write_rellis(root: &Path) -> PathBuf {
             .join("os1_cloud_node_kitti_bin")
             .join(format!("{frame:06}.bin"));
         std::fs::create_dir_all(scan.parent().unwrap()).unwrap();
-        write_scan(&scan, &ground).unwrap();
+        write_scan(&scan, &records(&ground)).unwrap();
     }
     seq
 }
@@ -191,7 +201,7 @@ fn writers_and_readers_round_trip() {
         },
     ];
     let scan = dir.path().join("s.bin");
-    write_scan(&scan, &points).unwrap();
+    write_scan(&scan, &records(&points)).unwrap();
     assert_eq!(read_scan(&scan, 4).unwrap(), points);
     let mut depth = DepthImage::empty(3, 4);
     depth.metres[5] = 12.5;
@@ -210,7 +220,7 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
     gradient_rgb()
         .save(seq.join("pylon_camera_node/frame000009-1581624659_750.jpg"))
         .unwrap();
-    write_scan(&seq.join("os1_cloud_node_kitti_bin/000003.bin"), &[]).unwrap();
+    write_scan::<4>(&seq.join("os1_cloud_node_kitti_bin/000003.bin"), &[]).unwrap();
     let report = RellisDataset::open(&root, rellis_config())
         .unwrap()
         .report()
@@ -263,11 +273,11 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
     let dataset = Arc::new(RellisDataset::open(&root, rellis_config()).unwrap());
     std::fs::write(seq.join("os1_cloud_node_kitti_bin/000001.bin"), [0u8; 17]).unwrap();
     match dataset.load_sample(1, false, 0) {
-        Err(DataError::TruncatedScan {
+        Err(DataError::Format(FormatError::TruncatedScan {
             path,
             bytes: 17,
             point_bytes: 16,
-        }) => assert!(path.ends_with("000001.bin")),
+        })) => assert!(path.ends_with("000001.bin")),
         other => panic!("{other:?}"),
     }
     std::fs::write(
@@ -276,7 +286,7 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
     )
     .unwrap();
     match dataset.load_sample(2, false, 0) {
-        Err(e @ (DataError::Image { .. } | DataError::Io { .. })) => {
+        Err(e @ DataError::Format(FormatError::Decode { .. } | FormatError::Read { .. })) => {
             assert!(e.to_string().contains("frame000002"), "{e}")
         }
         other => panic!("{other:?}"),
@@ -455,7 +465,7 @@ fn orfd_bad_inputs_are_reported_or_typed_errors() {
         "cam_K: 1 0 0 0 1 0 0 0 \n",
     );
     match dataset.load_sample(0, false, 0) {
-        Err(DataError::Parse { path, line: 1, .. }) => {
+        Err(DataError::Format(FormatError::Parse { path, line: 1, .. })) => {
             assert!(path.ends_with(format!("{}.txt", STAMPS[0])))
         }
         other => panic!("{other:?}"),

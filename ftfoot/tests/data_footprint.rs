@@ -1,7 +1,7 @@
 //! Footprint geometry: a straight drive on flat ground projects to the expected trapezoid,
 //! and the occlusion option removes what a wall hides.
 
-use ftfoot::data::footprint::{
+use ftfoot::data::preprocess::footprint::{
     footprint_mask_with_depth, HorizontalAxis, Occlusion, PlatformWidth,
 };
 use ftfoot::data::{footprint_mask, Calibration, DepthImage, FootprintConfig};

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use ftfoot::data::image_io::{read_gray, read_rgb};
 use ftfoot::data::{Filter, ImageU8};
+use ftfoot::formats::image::{read_gray, read_rgb};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/data")

@@ -5,11 +5,12 @@ mod data_support;
 use std::path::Path;
 
 use data_support::{shared_data, TempDir};
-use ftfoot::data::calib::{read_orfd_calibration, read_rellis_calibration};
-use ftfoot::data::depth::project_depth;
-use ftfoot::data::image_io::read_gray;
-use ftfoot::data::lidar::{read_point_labels, read_scan};
+use ftfoot::data::preprocess::depth::project_depth;
 use ftfoot::data::{Collision, DepthImage, FrameSource, Problem, RellisConfig, RellisDataset};
+use ftfoot::formats::calib::orfd::read_orfd_calibration;
+use ftfoot::formats::calib::rellis::read_rellis_calibration;
+use ftfoot::formats::image::read_gray;
+use ftfoot::formats::kitti_scan::{read_point_labels, read_scan};
 use nalgebra::Vector3;
 
 fn rellis(name: &str) -> std::path::PathBuf {

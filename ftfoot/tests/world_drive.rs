@@ -150,9 +150,10 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
                         let (ang, rad) = ((a as f32).to_radians(), 0.025 * r as f32);
                         let local = Point3::new(1.0 + rad * ang.cos(), rad * ang.sin(), -1.0);
                         let c = cam_pose.inverse() * (drive.poses[j] * local);
-                        if let Some((u, v, _)) = cam.project(&c) {
+                        if let Some(hit) = cam.pinhole().project(&c) {
                             seen += 1;
-                            on_ground += (image[(v * cam.width + u) as usize] == 255) as usize;
+                            let pixel = hit.row * cam.width as usize + hit.col;
+                            on_ground += (image[pixel] == 255) as usize;
                         }
                     }
                 }

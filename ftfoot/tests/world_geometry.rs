@@ -108,11 +108,12 @@ fn lidar_points_land_on_pixels_whose_depth_agrees() {
     assert_eq!(cloud.len(), 64 * 1024);
     let to_cam = rig.lidar_to_camera();
     let (mut projected, mut agree) = (0, 0);
-    for p in cloud.iter().filter(|p| p[..3] != [0.0; 3]) {
-        let c = to_cam * Point3::new(p[0], p[1], p[2]);
-        if let Some((u, v, z)) = rig.camera.project(&c) {
+    for p in cloud.iter().filter(|p| !p.is_empty_return()) {
+        let c = to_cam * Point3::new(p.x, p.y, p.z);
+        if let Some(hit) = rig.camera.pinhole().project(&c) {
             projected += 1;
-            let d = render.depth[(v * rig.camera.width + u) as usize];
+            let z = hit.depth;
+            let d = render.depth[hit.row * rig.camera.width as usize + hit.col];
             // The pixel's centre ray sees a nearby surface point: allow a small relative gap
             // for depth edges and slopes within one pixel.
             if (d - z).abs() < 0.02 * z + 0.05 {

@@ -3,47 +3,21 @@
 
 use std::path::PathBuf;
 
+use crate::formats::error::FormatError;
+
 /// Errors raised while reading datasets, preprocessing frames or building samples.
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
-    /// A file or directory could not be opened, read or written.
+    /// A folder or cache file could not be listed, read or written.
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    /// An image file exists but does not decode (corrupt, truncated, unknown format).
-    #[error("{path}: cannot decode image: {source}")]
-    Image {
-        path: PathBuf,
-        #[source]
-        source: image::ImageError,
-    },
-    /// An image decodes but has an unexpected pixel type or size.
-    #[error("{path}: {found}, expected {expected}")]
-    ImageFormat {
-        path: PathBuf,
-        found: String,
-        expected: String,
-    },
-    /// A text file (poses, calibration, yaml) has a malformed line.
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
-    /// A key that a calibration file must hold is absent.
-    #[error("{path}: missing `{key}`")]
-    MissingKey { path: PathBuf, key: String },
-    /// A binary point cloud whose length is not a whole number of points.
-    #[error("{path}: {bytes} bytes is not a whole number of {point_bytes}-byte points")]
-    TruncatedScan {
-        path: PathBuf,
-        bytes: u64,
-        point_bytes: usize,
-    },
+    /// A dataset file (scan, image, poses, calibration) that cannot be read or parsed.
+    #[error(transparent)]
+    Format(#[from] FormatError),
     /// A binary array file (.npy) that is malformed or of an unsupported kind.
     #[error("{path}: bad .npy file: {message}")]
     Npy { path: PathBuf, message: String },
@@ -67,15 +41,6 @@ impl DataError {
         DataError::Io {
             path: path.into(),
             source,
-        }
-    }
-
-    /// A parse error at a 1-based line of a text file.
-    pub fn parse(path: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
-        DataError::Parse {
-            path: path.into(),
-            line,
-            message: message.into(),
         }
     }
 }

@@ -9,48 +9,37 @@
 //! for sample in loader { let sample = sample?; /* rgbd (4,H,W), normals (3,H,W), ... */ }
 //! ```
 //!
-//! Files, top to bottom of the pipeline:
-//! - `calib`, `poses`, `lidar`, `image_io`: the file formats of both datasets.
-//! - `depth`: LiDAR -> sparse depth image (z-buffer or the reference's random last write).
-//! - `footprint`: future poses -> footprint mask (reference disk, width and occlusion options).
-//! - `kdtree`, `normals`, `normal_file`, `normal_image`: PCA normals, their `.npy` cache and
-//!   the splatted per-pixel target.
-//! - `resize`: Pillow-exact bilinear/bicubic resizing.
+//! Folders, top to bottom of the pipeline (the file formats themselves live in
+//! `crate::formats`):
+//! - `preprocess/`: `depth` (LiDAR -> sparse depth image, z-buffer or the reference's random
+//!   last write), `footprint` (future poses -> footprint mask), `kdtree`, `normals`,
+//!   `normal_file`, `normal_image` (PCA normals, their `.npy` cache and the splatted per-pixel
+//!   target), `resize` (Pillow-exact bilinear/bicubic resizing).
+//! - `datasets/`: `rellis`, `rellis_files`, `orfd`, `report`, `cache`: the two dataset
+//!   layouts, their scan report and the `-custom` cache of preprocessed files.
+//! - `mask`: binary per-pixel labels (footprints, free space).
 //! - `sample`: frame data -> training sample (resize, crop, scaling, flip).
-//! - `rellis`, `orfd`, `report`, `cache`: the two dataset layouts, their scan report and the
-//!   `-custom` cache of preprocessed files.
 //! - `loader`: seeded epochs with parallel prefetch.
 
-pub mod cache;
-pub mod calib;
-pub mod depth;
+pub mod datasets;
 pub mod error;
-pub mod footprint;
-pub mod image_io;
-pub mod kdtree;
-pub mod lidar;
 pub mod loader;
-pub mod normal_file;
-pub mod normal_image;
-pub mod normals;
-pub mod orfd;
-pub mod poses;
-pub mod rellis;
-mod rellis_files;
-pub mod report;
-pub mod resize;
+pub mod mask;
+pub mod preprocess;
 pub mod sample;
 
-pub use calib::Calibration;
-pub use depth::{Collision, DepthImage, DepthScale};
+pub use crate::formats::{Calibration, DepthImage, ImageU8, LidarPoint};
+pub use datasets::orfd::{OrfdConfig, OrfdDataset};
+pub use datasets::rellis::{RellisConfig, RellisDataset};
+pub use datasets::report::{Problem, ScanReport};
 pub use error::{DataError, Result};
-pub use footprint::{footprint_mask, FootprintConfig, Mask};
-pub use lidar::LidarPoint;
 pub use loader::{prepare_all, EpochLoader, FrameSource, LoaderConfig, SkippedFrame};
-pub use normal_image::NormalImage;
-pub use normals::{estimate_normals, NormalConfig, NormalPoint, NormalSpace, PixelDepth};
-pub use orfd::{OrfdConfig, OrfdDataset};
-pub use rellis::{RellisConfig, RellisDataset};
-pub use report::{Problem, ScanReport};
-pub use resize::{Filter, ImageU8};
+pub use mask::Mask;
+pub use preprocess::depth::{Collision, DepthScale};
+pub use preprocess::footprint::{footprint_mask, FootprintConfig};
+pub use preprocess::normal_image::NormalImage;
+pub use preprocess::normals::{
+    estimate_normals, NormalConfig, NormalPoint, NormalSpace, PixelDepth,
+};
+pub use preprocess::resize::Filter;
 pub use sample::{build_sample, Sample, SampleConfig};

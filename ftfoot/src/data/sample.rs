@@ -3,12 +3,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::depth::{DepthImage, DepthScale};
 use super::error::{DataError, Result};
-use super::footprint::Mask;
-use super::normal_image::NormalImage;
-use super::normals::NormalPoint;
-use super::resize::{Filter, ImageU8};
+use super::mask::Mask;
+use super::preprocess::depth::{downscale_sparse, DepthScale};
+use super::preprocess::normal_image::NormalImage;
+use super::preprocess::normals::NormalPoint;
+use super::preprocess::resize::Filter;
+use crate::formats::depth_png::DepthImage;
+use crate::formats::image::ImageU8;
 
 /// How a frame becomes a sample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -143,7 +145,9 @@ pub fn build_sample(frame: &FrameData, cfg: &SampleConfig, flip: bool) -> Result
     check("the depth image", (frame.depth.height, frame.depth.width))?;
 
     let rgb = frame.rgb.resize(rw, rh, cfg.image_filter);
-    let depth = frame.depth.downscale_sparse(rh, rw).scaled(cfg.depth_scale);
+    let depth = cfg
+        .depth_scale
+        .apply_image(&downscale_sparse(&frame.depth, rh, rw));
     let mut rgbd = Vec::with_capacity(4 * h * w);
     for c in 0..3 {
         let plane = rgb.channel(c).data;

@@ -4,7 +4,8 @@
 //! Frames: the LiDAR (vehicle) frame is x forward, y left, z up (KITTI / RELLIS convention of
 //! this world); the camera optical frame is x right, y down, z forward.
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use crate::formats::pinhole::Pinhole;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Pinhole intrinsics, image size and mounting.
@@ -85,31 +86,24 @@ impl CameraConfig {
         }
     }
 
-    /// The 3×3 intrinsic matrix K.
-    pub fn k(&self) -> Matrix3<f32> {
-        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    /// The camera model: intrinsics and image size.
+    #[inline]
+    pub fn pinhole(&self) -> Pinhole<f32> {
+        Pinhole {
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            width: self.width,
+            height: self.height,
+        }
     }
 
     /// Ray direction in the camera frame through the centre of pixel (col, row), scaled so
     /// its z is 1 (the ray parameter then equals the depth).
+    #[inline]
     pub fn pixel_ray(&self, col: u32, row: u32) -> Vector3<f32> {
-        Vector3::new(
-            (col as f32 + 0.5 - self.cx) / self.fx,
-            (row as f32 + 0.5 - self.cy) / self.fy,
-            1.0,
-        )
-    }
-
-    /// Pixel (col, row) and depth of a camera-frame point, or None behind or outside the image.
-    /// Uses truncation like the reference's projection helper.
-    pub fn project(&self, p: &Point3<f32>) -> Option<(u32, u32, f32)> {
-        if p.z <= 1e-6 {
-            return None;
-        }
-        let u = self.fx * p.x / p.z + self.cx;
-        let v = self.fy * p.y / p.z + self.cy;
-        let inside = u >= 0.0 && v >= 0.0 && u < self.width as f32 && v < self.height as f32;
-        inside.then_some((u as u32, v as u32, p.z))
+        self.pinhole().ray(col, row)
     }
 }
 
@@ -156,6 +150,7 @@ impl Rig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Point3;
 
     #[test]
     fn forward_point_projects_below_centre_because_of_pitch() {
@@ -164,7 +159,8 @@ mod tests {
         // A point 10 m ahead at camera height, seen by a camera pitched down.
         let ahead = Point3::new(10.0, 0.0, cam.mount_height - rig.lidar_height);
         let p = rig.lidar_to_camera() * ahead;
-        let (u, v, depth) = cam.project(&p).expect("in view");
+        let hit = cam.pinhole().project(&p).expect("in view");
+        let (u, v, depth) = (hit.col, hit.row, hit.depth);
         assert!((u as f32 - cam.cx).abs() <= 1.0);
         assert!(
             (v as f32) < cam.cy,
@@ -175,7 +171,7 @@ mod tests {
         );
         // A point to the left lands left of centre.
         let left = rig.lidar_to_camera() * Point3::new(10.0, 2.0, 0.0);
-        assert!(cam.project(&left).unwrap().0 < u);
+        assert!(cam.pinhole().project(&left).unwrap().col < u);
     }
 
     #[test]
@@ -183,9 +179,9 @@ mod tests {
         let cam = CameraConfig::rellis().resized(320, 200);
         for &(c, r) in &[(0, 0), (17, 123), (319, 199)] {
             let ray = cam.pixel_ray(c, r) * 7.5;
-            let (u, v, d) = cam.project(&Point3::from(ray)).unwrap();
-            assert_eq!((u, v), (c, r));
-            assert!((d - 7.5).abs() < 1e-5);
+            let hit = cam.pinhole().project(&Point3::from(ray)).unwrap();
+            assert_eq!((hit.col, hit.row), (c as usize, r as usize));
+            assert!((hit.depth - 7.5).abs() < 1e-5);
         }
     }
 }

@@ -4,10 +4,10 @@
 
 use super::conditions::Lighting;
 use super::generate::{GenerateConfig, PreparedWorld};
-use super::image_io::save_rgb_png;
 use super::platform::PlatformKind;
 use super::render::FrameRender;
 use super::WorldError;
+use crate::formats::image::write_rgb_png;
 use std::path::Path;
 
 /// Render the sheet for `seed` into `path` (PNG); panels are half the camera resolution.
@@ -41,7 +41,7 @@ pub fn contact_sheet(seed: u64, path: &Path) -> Result<(), WorldError> {
             blit(&mut sheet, sw, &small, pw, ph, c as u32 * pw, r as u32 * ph);
         }
     }
-    save_rgb_png(path, &sheet, sw, sh)
+    Ok(write_rgb_png(path, &sheet, sw, sh)?)
 }
 
 /// Inverse depth in a warm-to-cold ramp; black where there is no depth.

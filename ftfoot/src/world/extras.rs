@@ -21,14 +21,14 @@
 //! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
 
 use super::classes::{Class, ALL_CLASSES};
-use super::image_io::{
-    create_dir, depth_to_u16, save_gray16_png, save_gray_png, save_rgb_png, write_bytes,
-};
 use super::platform::PlatformKind;
 use super::render::FrameRender;
 use super::scene::World;
 use super::traversability::Traversability;
 use super::WorldError;
+use crate::formats::depth_png::write_depth_png;
+use crate::formats::files::{create_dir, write_file};
+use crate::formats::image::{write_gray16_png, write_gray_png, write_rgb_png};
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 
@@ -59,7 +59,7 @@ impl ExtrasWriter {
         if write_depth {
             create_dir(&dir.join("depth"))?;
         }
-        write_bytes(&dir.join("README.md"), README.as_bytes())?;
+        write_file(&dir.join("README.md"), README.as_bytes())?;
         Ok(ExtrasWriter {
             dir,
             platforms: platforms.to_vec(),
@@ -86,9 +86,9 @@ impl ExtrasWriter {
                 .join("traversability")
                 .join(p.name())
                 .join(format!("{stem}.png"));
-            save_gray_png(&path, img, w, h)?;
+            write_gray_png(&path, img, w, h)?;
         }
-        save_gray_png(
+        write_gray_png(
             &self.dir.join("class").join(format!("{stem}.png")),
             &render.class,
             w,
@@ -105,17 +105,16 @@ impl ExtrasWriter {
                 }
             })
             .collect();
-        save_rgb_png(
+        write_rgb_png(
             &self.dir.join("normal").join(format!("{stem}.png")),
             &normals,
             w,
             h,
         )?;
         if self.write_depth {
-            let depth = depth_to_u16(&render.depth);
-            save_gray16_png(
+            write_depth_png(
                 &self.dir.join("depth").join(format!("{stem}.png")),
-                &depth,
+                &render.depth,
                 w,
                 h,
             )?;
@@ -135,7 +134,7 @@ impl ExtrasWriter {
         for t in travs {
             let bytes: Vec<u8> = t.cost.iter().map(|&c| (c * 255.0).round() as u8).collect();
             let name = format!("{}.png", t.platform.kind.name());
-            save_gray_png(&self.dir.join("costmap").join(&name), &bytes, nx, ny)?;
+            write_gray_png(&self.dir.join("costmap").join(&name), &bytes, nx, ny)?;
             files.push(name);
         }
         let (lo, _) = g.range();
@@ -144,7 +143,7 @@ impl ExtrasWriter {
             .iter()
             .map(|&h| ((h - lo) * 1000.0).round().clamp(0.0, 65535.0) as u16)
             .collect();
-        save_gray16_png(&self.dir.join("costmap").join("height.png"), &mm, nx, ny)?;
+        write_gray16_png(&self.dir.join("costmap").join("height.png"), &mm, nx, ny)?;
         let meta = serde_json::json!({
             "cell_m": g.cell,
             "cols": nx,
@@ -157,7 +156,10 @@ impl ExtrasWriter {
             "cost_maps": files,
         });
         let text = serde_json::to_string_pretty(&meta).unwrap_or_default();
-        write_bytes(&self.dir.join("costmap").join("meta.json"), text.as_bytes())
+        Ok(write_file(
+            &self.dir.join("costmap").join("meta.json"),
+            text.as_bytes(),
+        )?)
     }
 
     /// The driven path as CSV, one row per frame.
@@ -178,7 +180,10 @@ impl ExtrasWriter {
                 t.x, t.y, t.z
             ));
         }
-        write_bytes(&self.dir.join("driven_path.csv"), text.as_bytes())
+        Ok(write_file(
+            &self.dir.join("driven_path.csv"),
+            text.as_bytes(),
+        )?)
     }
 }
 

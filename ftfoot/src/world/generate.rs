@@ -5,7 +5,6 @@ use super::camera::Rig;
 use super::conditions::{Conditions, Lighting};
 use super::drive::{drive, Drive};
 use super::extras::{class_table, ExtrasWriter};
-use super::image_io::{create_dir, write_bytes};
 use super::lidar::{LidarConfig, LidarPoint};
 use super::noise::hash2;
 use super::orfd_layout::OrfdWriter;
@@ -15,6 +14,7 @@ use super::render::{render_frame, FrameRender};
 use super::scene::{World, WorldConfig};
 use super::traversability::Traversability;
 use super::WorldError;
+use crate::formats::files::{create_dir, write_file};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -223,7 +223,7 @@ pub fn generate(
     let drive = prepared.drive(cfg.platform, &cfg.rig, cfg.frames, cfg.seed)?;
     let extras = ExtrasWriter::create(out, &ALL_PLATFORMS, cfg.layout == Layout::Rellis)?;
     let config_text = serde_json::to_string_pretty(cfg).unwrap_or_default();
-    write_bytes(&extras.path("generate.json"), config_text.as_bytes())?;
+    write_file(&extras.path("generate.json"), config_text.as_bytes())?;
     extras.write_costmaps(&prepared.world, &prepared.travs)?;
     extras.write_path(&prepared.world, &drive.poses, &drive.path)?;
 
@@ -273,7 +273,7 @@ pub fn generate(
     let mut json = serde_json::to_value(&summary).unwrap_or_default();
     json["classes"] = class_table();
     let text = serde_json::to_string_pretty(&json).unwrap_or_default();
-    write_bytes(&extras.path("summary.json"), text.as_bytes())?;
+    write_file(&extras.path("summary.json"), text.as_bytes())?;
     Ok(summary)
 }
 

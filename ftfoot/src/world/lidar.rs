@@ -9,6 +9,10 @@ use super::classes::Class;
 use super::noise::{hash2, unit};
 use super::scene::{Layer, World};
 use nalgebra::{Isometry3, Vector3};
+
+/// A scan's point: x, y, z in the LiDAR frame and the intensity as reflectivity on the RELLIS
+/// scale (raw / 65535), exactly as the `.bin` scan stores it.
+pub use crate::formats::kitti_scan::LidarPoint;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -51,9 +55,6 @@ impl Default for LidarConfig {
     }
 }
 
-/// A point [x, y, z, intensity]; intensity is reflectivity on the RELLIS scale (raw / 65535).
-pub type LidarPoint = [f32; 4];
-
 /// Largest intensity written, close to the RELLIS sample's 0.0115.
 const INTENSITY_SCALE: f32 = 0.0115;
 
@@ -79,7 +80,7 @@ impl LidarConfig {
     ) -> Vec<LidarPoint> {
         let beams = self.beams as usize;
         let origin = lidar_pose.translation.vector;
-        let mut points = vec![[0.0f32; 4]; beams * self.columns as usize];
+        let mut points = vec![LidarPoint::default(); beams * self.columns as usize];
         points
             .par_chunks_mut(beams)
             .enumerate()
@@ -96,7 +97,12 @@ impl LidarConfig {
                             * refl
                             * (0.3 + 0.7 * cos_inc)
                             * (1.0 - 0.5 * (range / self.max_range));
-                        *out = [p.x, p.y, p.z, intensity];
+                        *out = LidarPoint {
+                            x: p.x,
+                            y: p.y,
+                            z: p.z,
+                            intensity,
+                        };
                     }
                 }
             });

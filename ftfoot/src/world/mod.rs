@@ -16,7 +16,6 @@ pub mod generate;
 pub mod grid_filter;
 pub mod heightfield;
 pub mod heightfield_ray;
-pub mod image_io;
 pub mod lidar;
 pub mod noise;
 pub mod orfd_layout;
@@ -41,8 +40,6 @@ pub use render::{render_frame, FrameRender};
 pub use scene::{Layer, SceneHit, World, WorldConfig};
 pub use traversability::Traversability;
 
-use std::path::PathBuf;
-
 /// Everything that can go wrong building a world or writing a dataset.
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
@@ -62,20 +59,7 @@ pub enum WorldError {
         /// Why.
         reason: String,
     },
-    /// A file could not be written.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// The file or directory.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// An image could not be encoded.
-    #[error("cannot encode image {path}: {source}")]
-    Image {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: image::ImageError,
-    },
+    /// A file or folder could not be written (or an image not encoded).
+    #[error(transparent)]
+    Format(#[from] crate::formats::FormatError),
 }

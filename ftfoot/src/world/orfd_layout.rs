@@ -20,14 +20,18 @@
 //! lidar_R is the identity and lidar_T zero. Intensity is on the Hesai 0-255 scale and the
 //! fifth value is the beam (ring) number.
 
-use super::camera::{CameraConfig, Rig};
-use super::image_io::{
-    create_dir, depth_to_u16, f32_bytes, save_gray16_png, save_gray_png, save_rgb_png, write_bytes,
-};
+use super::camera::Rig;
 use super::lidar::LidarPoint;
 use super::render::FrameRender;
 use super::WorldError;
-use nalgebra::{Isometry3, Matrix4, Point3};
+use crate::formats::calib::orfd::{write_orfd_calib, OrfdCalib};
+use crate::formats::depth_png::write_depth_png;
+use crate::formats::files::create_dir;
+use crate::formats::image::{write_gray_png, write_rgb_png};
+use crate::formats::kitti_scan::write_scan;
+use crate::formats::pinhole::Pinhole;
+use crate::formats::poses::{write_poses, PoseDigits, PoseFormat};
+use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 use std::path::{Path, PathBuf};
 
 /// First frame's time stamp; a multiple of 100 s so 1000 frames share one sequence key.
@@ -44,9 +48,9 @@ pub fn to_orfd_frame() -> Matrix4<f64> {
 pub struct OrfdWriter {
     split_dir: PathBuf,
     pose_dir: PathBuf,
-    calib: String,
+    calib: OrfdCalib,
     cam_from_lidar: Isometry3<f32>,
-    camera: CameraConfig,
+    camera: Pinhole<f32>,
 }
 
 const FOLDERS: [&str; 6] = [
@@ -70,9 +74,9 @@ impl OrfdWriter {
         Ok(OrfdWriter {
             split_dir,
             pose_dir,
-            calib: calib_text(rig),
+            calib: orfd_calib(rig),
             cam_from_lidar: rig.lidar_to_camera(),
-            camera: rig.camera.clone(),
+            camera: rig.camera.pinhole(),
         })
     }
 
@@ -93,159 +97,136 @@ impl OrfdWriter {
         let ts = Self::stamp(index);
         let (w, h) = (render.width, render.height);
         let d = &self.split_dir;
-        save_rgb_png(
+        write_rgb_png(
             &d.join("image_data").join(format!("{ts}.png")),
             &render.rgb,
             w,
             h,
         )?;
         let sparse = self.sparse_depth(render, cloud);
-        save_gray16_png(
+        write_depth_png(
             &d.join("sparse_depth").join(format!("{ts}.png")),
             &sparse,
             w,
             h,
         )?;
-        let dense = depth_to_u16(&render.depth);
-        save_gray16_png(
+        write_depth_png(
             &d.join("dense_depth").join(format!("{ts}.png")),
-            &dense,
+            &render.depth,
             w,
             h,
         )?;
-        save_gray_png(
+        write_gray_png(
             &d.join("gt_image").join(format!("{ts}_fillcolor.png")),
             gt,
             w,
             h,
         )?;
-        write_bytes(
-            &d.join("calib").join(format!("{ts}.txt")),
-            self.calib.as_bytes(),
-        )?;
-        let returns = cloud
+        write_orfd_calib(&d.join("calib").join(format!("{ts}.txt")), &self.calib)?;
+        // ORFD frame (x left, y forward), Hesai 0-255 intensity, the ring last; returns only.
+        let returns: Vec<[f32; 5]> = cloud
             .iter()
             .enumerate()
-            .filter(|(_, p)| p[..3] != [0.0; 3])
-            .flat_map(|(k, p)| {
+            .filter(|(_, p)| !p.is_empty_return())
+            .map(|(k, p)| {
                 [
-                    p[1],
-                    p[0],
-                    p[2],
-                    p[3] / 0.0115 * 255.0,
+                    p.y,
+                    p.x,
+                    p.z,
+                    p.intensity / 0.0115 * 255.0,
                     (k % beams as usize) as f32,
                 ]
-            });
-        write_bytes(
+            })
+            .collect();
+        Ok(write_scan(
             &d.join("lidar_data").join(format!("{ts}.bin")),
-            &f32_bytes(returns),
-        )
+            &returns,
+        )?)
     }
 
-    /// LiDAR points projected into the image, nearest point per pixel, metres x 256.
-    fn sparse_depth(&self, render: &FrameRender, cloud: &[LidarPoint]) -> Vec<u16> {
+    /// LiDAR points projected into the image, nearest point per pixel, metres (0 for none).
+    fn sparse_depth(&self, render: &FrameRender, cloud: &[LidarPoint]) -> Vec<f32> {
         let (w, h) = (render.width as usize, render.height as usize);
         let mut depth = vec![f32::INFINITY; w * h];
-        for p in cloud.iter().filter(|p| p[..3] != [0.0; 3]) {
-            let c = self.cam_from_lidar * Point3::new(p[0], p[1], p[2]);
-            if let Some((u, v, z)) = self.camera.project(&c) {
-                let slot = &mut depth[v as usize * w + u as usize];
-                *slot = slot.min(z);
+        for p in cloud.iter().filter(|p| !p.is_empty_return()) {
+            let c = self.cam_from_lidar * Point3::new(p.x, p.y, p.z);
+            if let Some(hit) = self.camera.project(&c) {
+                let slot = &mut depth[hit.row * w + hit.col];
+                *slot = slot.min(hit.depth);
+            }
+        }
+        for z in &mut depth {
+            if !z.is_finite() {
+                *z = 0.0;
             }
         }
         depth
-            .iter()
-            .map(|&z| {
-                if z.is_finite() {
-                    (z * 256.0).round().min(65535.0) as u16
-                } else {
-                    0
-                }
-            })
-            .collect()
     }
 
     /// Write the pose files, one per 8-digit time-stamp prefix.
     pub fn write_poses(&self, poses: &[Isometry3<f32>]) -> Result<(), WorldError> {
         let flip = to_orfd_frame();
-        let mut files: Vec<(String, String)> = Vec::new();
+        let mut files: Vec<(String, Vec<Matrix4<f64>>)> = Vec::new();
         for (index, pose) in poses.iter().enumerate() {
             let key = Self::stamp(index)[..8].to_string();
             // Pose of the ORFD-frame LiDAR: world <- LiDAR <- ORFD frame.
             let m = pose.to_homogeneous().cast::<f64>() * flip;
-            let line: Vec<String> = m.transpose().iter().map(|v| format!("{v:.9e}")).collect();
             if files.last().is_none_or(|(k, _)| *k != key) {
-                files.push((key.clone(), String::new()));
+                files.push((key.clone(), Vec::new()));
             }
-            if let Some((_, text)) = files.last_mut() {
-                text.push_str(&line.join(","));
-                text.push('\n');
+            if let Some((_, file)) = files.last_mut() {
+                file.push(m);
             }
         }
-        for (key, text) in files {
-            write_bytes(
+        for (key, file) in files {
+            write_poses(
                 &self.pose_dir.join(format!("pose_{key}.csv")),
-                text.as_bytes(),
+                &file,
+                PoseFormat::Csv,
+                PoseDigits::Decimals(9),
             )?;
         }
         Ok(())
     }
 }
 
-/// The per-frame calibration text, formatted like ORFD's (trailing spaces, no final newline).
-pub fn calib_text(rig: &Rig) -> String {
+/// The per-frame calibration: the rig's intrinsics, camera from ORFD-frame LiDAR as cam_RT,
+/// lidar_R the identity and lidar_T zero.
+pub fn orfd_calib(rig: &Rig) -> OrfdCalib {
     let c = &rig.camera;
-    let k = [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0];
     // Camera from ORFD-frame LiDAR: camera <- LiDAR <- ORFD frame (the flip is its own inverse).
-    let rt = rig.lidar_to_camera().to_homogeneous().cast::<f64>() * to_orfd_frame();
-    let join = |v: &mut dyn Iterator<Item = f64>| -> String {
-        v.map(|x| format!("{x} ")).collect::<String>()
-    };
-    format!(
-        "cam_K: {}\ncam_RT: {}\nlidar_R: {}\nlidar_T: {}",
-        join(&mut k.iter().map(|&v| v as f64)),
-        join(&mut rt.transpose().iter().copied()),
-        join(&mut [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].into_iter()),
-        join(&mut [0.0, 0.0, 0.0].into_iter()),
-    )
+    let cam_rt = rig.lidar_to_camera().to_homogeneous().cast::<f64>() * to_orfd_frame();
+    OrfdCalib {
+        cam_k: c.pinhole().matrix().cast::<f64>(),
+        cam_rt,
+        lidar_r: Matrix3::identity(),
+        lidar_t: Vector3::zeros(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Matrix3, Vector3, Vector4};
-
-    fn numbers(line: &str) -> Vec<f64> {
-        line.split_whitespace()
-            .skip(1)
-            .map(|t| t.parse().unwrap())
-            .collect()
-    }
+    use crate::formats::calib::orfd::{format_orfd_calib, parse_orfd_calibration};
+    use std::path::Path;
 
     #[test]
-    fn calib_chain_projects_orfd_frame_points_like_the_rig() {
+    fn calib_read_by_the_loader_projects_orfd_frame_points_like_the_rig() {
         let rig = Rig::default();
-        let text = calib_text(&rig);
-        assert!(!text.ends_with('\n'));
-        let lines: Vec<&str> = text.lines().collect();
-        let k = Matrix3::from_row_slice(&numbers(lines[0]));
-        let rt = Matrix4::from_row_slice(&numbers(lines[1]));
-        let r = Matrix3::from_row_slice(&numbers(lines[2]));
-        let t = Vector3::from_row_slice(&numbers(lines[3]));
-        let mut lidar = Matrix4::identity();
-        lidar.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
-        lidar.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
+        let text = format_orfd_calib(&orfd_calib(&rig));
+        let calib = parse_orfd_calibration(&text, Path::new("calib.txt")).unwrap();
         // A point 8 m ahead and 1 m to the left, in ORFD coordinates (x left, y forward, z up).
-        let x = Vector4::new(1.0, 8.0, -0.5, 1.0);
-        let cam = rt * lidar * x;
-        let uvw = k * cam.xyz();
-        let (u, v) = (uvw.x / uvw.z, uvw.y / uvw.z);
-        let p = rig.lidar_to_camera() * Point3::new(8.0f32, 1.0, -0.5);
         let c = &rig.camera;
-        let (eu, ev) = (c.fx * p.x / p.z + c.cx, c.fy * p.y / p.z + c.cy);
-        assert!((u - eu as f64).abs() < 1e-3 && (v - ev as f64).abs() < 1e-3);
+        let (height, width) = (c.height as usize, c.width as usize);
+        let hit = calib
+            .project(&Vector3::new(1.0, 8.0, -0.5), height, width)
+            .unwrap();
+        let p = rig.lidar_to_camera() * Point3::new(8.0f32, 1.0, -0.5);
+        let expect = c.pinhole().project(&p).unwrap();
+        assert!((hit.u - expect.u as f64).abs() < 1e-3, "{hit:?} {expect:?}");
+        assert!((hit.v - expect.v as f64).abs() < 1e-3, "{hit:?} {expect:?}");
         assert!(
-            u < c.cx as f64,
+            hit.u < c.cx as f64,
             "a point on the left lands left of the centre"
         );
     }

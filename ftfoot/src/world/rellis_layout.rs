@@ -12,11 +12,15 @@
 //! missing returns, like the real Ouster scans.
 
 use super::camera::Rig;
-use super::image_io::{create_dir, f32_bytes, save_jpeg, write_bytes};
 use super::lidar::LidarPoint;
 use super::render::FrameRender;
 use super::WorldError;
-use nalgebra::Isometry3;
+use crate::formats::calib::rellis::{write_camera_info, write_rellis_transforms};
+use crate::formats::files::{create_dir, write_file};
+use crate::formats::image::write_jpeg;
+use crate::formats::kitti_scan::write_scan;
+use crate::formats::poses::{write_poses, PoseDigits, PoseFormat};
+use nalgebra::{Isometry3, Matrix4};
 use std::path::{Path, PathBuf};
 
 /// First frame's time stamp, milliseconds since the Unix epoch.
@@ -34,20 +38,18 @@ impl RellisWriter {
         create_dir(&seq_dir.join("pylon_camera_node"))?;
         create_dir(&seq_dir.join("os1_cloud_node_kitti_bin"))?;
         let c = &rig.camera;
-        write_bytes(
-            &seq_dir.join("camera_info.txt"),
-            format!("{:.6} {:.6} {:.6} {:.6}\n", c.fx, c.fy, c.cx, c.cy).as_bytes(),
-        )?;
-        write_bytes(
+        let pinhole = [c.fx, c.fy, c.cx, c.cy].map(f64::from);
+        write_camera_info(&seq_dir.join("camera_info.txt"), pinhole)?;
+        write_rellis_transforms(
             &seq_dir.join("transforms.yaml"),
-            transforms_yaml(rig).as_bytes(),
+            &rig.camera_in_lidar().cast::<f64>(),
         )?;
         let identity = "1 0 0 0 0 1 0 0 0 0 1 0";
         let calib: String = ["P0", "P1", "P2", "P3", "Tr"]
             .iter()
             .map(|k| format!("{k}: {identity}\n"))
             .collect();
-        write_bytes(&seq_dir.join("calib.txt"), calib.as_bytes())?;
+        write_file(&seq_dir.join("calib.txt"), calib.as_bytes())?;
         Ok(RellisWriter { seq_dir })
     }
 
@@ -68,71 +70,50 @@ impl RellisWriter {
             .seq_dir
             .join("pylon_camera_node")
             .join(format!("{}.jpg", Self::image_stem(index)));
-        save_jpeg(&jpg, &render.rgb, render.width, render.height)?;
+        write_jpeg(&jpg, &render.rgb, render.width, render.height)?;
         let bin = self
             .seq_dir
             .join("os1_cloud_node_kitti_bin")
             .join(format!("{index:06}.bin"));
-        write_bytes(&bin, &f32_bytes(cloud.iter().flatten().copied()))
+        let records: Vec<[f32; 4]> = cloud.iter().map(LidarPoint::record).collect();
+        Ok(write_scan(&bin, &records)?)
     }
 
     /// Write `poses.txt` (LiDAR poses in the world frame).
     pub fn write_poses(&self, poses: &[Isometry3<f32>]) -> Result<(), WorldError> {
-        let mut text = String::new();
-        for pose in poses {
-            let m = pose.to_homogeneous();
-            let row: Vec<String> = (0..3)
-                .flat_map(|r| (0..4).map(move |c| (r, c)))
-                .map(|(r, c)| format!("{:.9e}", m[(r, c)]))
-                .collect();
-            text.push_str(&row.join(" "));
-            text.push('\n');
-        }
-        write_bytes(&self.seq_dir.join("poses.txt"), text.as_bytes())
+        // f32 -> f64 is exact, so the nine decimals spell the f32 values.
+        let poses: Vec<Matrix4<f64>> = poses.iter().map(|p| p.to_homogeneous().cast()).collect();
+        Ok(write_poses(
+            &self.seq_dir.join("poses.txt"),
+            &poses,
+            PoseFormat::Kitti,
+            PoseDigits::Decimals(9),
+        )?)
     }
-}
-
-/// The `transforms.yaml` text: the camera's pose in the LiDAR frame.
-pub fn transforms_yaml(rig: &Rig) -> String {
-    let pose = rig.camera_in_lidar();
-    let q = pose.rotation;
-    let t = pose.translation.vector;
-    format!(
-        "os1_cloud_node-pylon_camera_node:\n  q:\n    w: {:.8}\n    x: {:.8}\n    y: {:.8}\n    z: {:.8}\n  t:\n    x: {:.8}\n    y: {:.8}\n    z: {:.8}\n",
-        q.w, q.i, q.j, q.k, t.x, t.y, t.z
-    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
+    use crate::formats::calib::rellis::read_rellis_calibration;
+    use nalgebra::{Point3, Vector3};
 
     #[test]
-    fn inverting_the_written_transform_gives_lidar_to_camera() {
+    fn the_loader_reads_back_the_rig_from_the_calibration_files() {
+        let out = std::env::temp_dir().join(format!("ftfoot-rellis-calib-{}", std::process::id()));
         let rig = Rig::default();
-        let text = transforms_yaml(&rig);
-        let value = |key: &str, after: &str| -> f32 {
-            let tail = &text[text.find(after).unwrap()..];
-            let line = tail
-                .lines()
-                .find(|l| l.trim_start().starts_with(key))
+        RellisWriter::create(&out, "00000", &rig).unwrap();
+        let seq = out.join("00000");
+        let calib =
+            read_rellis_calibration(&seq.join("camera_info.txt"), &seq.join("transforms.yaml"))
                 .unwrap();
-            line.split(':').nth(1).unwrap().trim().parse().unwrap()
-        };
-        let q = Quaternion::new(
-            value("w:", "q:"),
-            value("x:", "q:"),
-            value("y:", "q:"),
-            value("z:", "q:"),
-        );
-        let t = Translation3::new(value("x:", "t:"), value("y:", "t:"), value("z:", "t:"));
-        // What a loader does: [R(q) | t] is the camera pose in the LiDAR frame; invert it.
-        let lidar_to_cam = Isometry3::from_parts(t, UnitQuaternion::from_quaternion(q)).inverse();
-        let p = Point3::new(6.0, -1.5, -0.8);
+        std::fs::remove_dir_all(&out).unwrap();
+        let p = Point3::new(6.0f32, -1.5, -0.8);
         let expect = rig.lidar_to_camera() * p;
-        assert!((lidar_to_cam * p - expect).norm() < 1e-5);
+        let got = calib.to_camera(&Vector3::new(6.0, -1.5, -0.8));
+        assert!((got - expect.coords.cast::<f64>()).norm() < 1e-5, "{got}");
         // Ahead of the vehicle is in front of the camera.
         assert!(expect.z > 5.0);
+        assert!((calib.intrinsics[(0, 0)] - rig.camera.fx as f64).abs() < 1e-6);
     }
 }

@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Matrix4;
 
-use super::error::{DataError, Result};
-use super::poses::read_kitti_poses;
 use super::report::{Problem, ScanReport};
+use crate::data::error::{DataError, Result};
+use crate::formats::poses::read_kitti_poses;
 
 pub(super) fn list_dir(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| DataError::io(dir, e))?;

@@ -15,17 +15,19 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::cache::{Cache, CacheKey};
-use super::calib::{read_orfd_calibration, Calibration};
-use super::depth::DepthImage;
-use super::error::{DataError, Result};
-use super::footprint::{footprint_mask_with_depth, FootprintConfig, Mask};
-use super::image_io::{image_size, read_gray, read_label_channel0, read_rgb, write_mask_png};
-use super::loader::FrameSource;
-use super::normal_file::{read_normals_npy, write_normals_npy};
-use super::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
-use super::poses::read_csv_poses;
 use super::report::{Problem, ScanReport};
-use super::sample::{build_sample, FrameData, Sample, SampleConfig};
+use crate::data::error::{DataError, Result};
+use crate::data::loader::FrameSource;
+use crate::data::mask::Mask;
+use crate::data::preprocess::footprint::{footprint_mask_with_depth, FootprintConfig};
+use crate::data::preprocess::normal_file::{read_normals_npy, write_normals_npy};
+use crate::data::preprocess::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
+use crate::data::sample::{build_sample, FrameData, Sample, SampleConfig};
+use crate::formats::calib::orfd::read_orfd_calibration;
+use crate::formats::calib::Calibration;
+use crate::formats::depth_png::DepthImage;
+use crate::formats::image::{image_size, read_gray, read_rgb};
+use crate::formats::poses::read_csv_poses;
 
 /// Everything that selects and preprocesses ORFD frames.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,12 +279,12 @@ impl OrfdDataset {
     }
 
     pub fn calibration(&self, index: usize) -> Result<Calibration> {
-        read_orfd_calibration(&self.frame(index)?.calib)
+        Ok(read_orfd_calibration(&self.frame(index)?.calib)?)
     }
 
     /// The frame's depth image (`depth_folder`), metres.
     pub fn depth(&self, index: usize) -> Result<DepthImage> {
-        DepthImage::read_png(&self.frame(index)?.depth)
+        Ok(DepthImage::read_png(&self.frame(index)?.depth)?)
     }
 
     /// Normals from the sparse depth (reference `orfd_surface_normal_from_depth`); cached.
@@ -347,22 +349,19 @@ impl OrfdDataset {
             let calib = self.calibration(index)?;
             footprint_mask_with_depth(&self.poses[group], line, &calib, size, cfg, depth.as_ref())
         };
-        let read = |p: &Path| -> Result<Mask> {
-            let image = read_label_channel0(p)?;
-            let data = image.data.iter().map(|&v| u8::from(v > 0)).collect();
-            Ok(Mask {
-                height: image.height,
-                width: image.width,
-                data,
-            })
-        };
         let key = CacheKey {
             kind: "foot_print",
             settings: cfg.cache_tag(),
             default_settings: FootprintConfig::orfd().cache_tag(),
             file: format!("{}.png", frame.timestamp),
         };
-        self.cached(key, compute, read, write_mask_png).map(Some)
+        self.cached(
+            key,
+            compute,
+            |p| Ok(Mask::read_png(p)?),
+            |p, m| Ok(m.write_png(p)?),
+        )
+        .map(Some)
     }
 
     /// The freespace ground truth, 1 where the PNG is exactly 255 (the reference's rule).
@@ -371,11 +370,7 @@ impl OrfdDataset {
             return Ok(None);
         };
         let gray = read_gray(path)?;
-        Ok(Some(Mask {
-            height: gray.height,
-            width: gray.width,
-            data: gray.data.iter().map(|&v| u8::from(v == 255)).collect(),
-        }))
+        Ok(Some(Mask::from_image(&gray, |v| v == 255)))
     }
 
     /// Keeps only frames with a non-empty footprint, as the reference's training and

@@ -7,6 +7,8 @@
 //! rounded to 8 bits, then the vertical pass.
 
 use rayon::prelude::*;
+
+use crate::formats::image::ImageU8;
 use serde::{Deserialize, Serialize};
 
 /// Pillow's resampling filters that the reference uses.
@@ -101,27 +103,8 @@ fn clip8(v: i64) -> u8 {
     }
 }
 
-/// An interleaved 8-bit image (`channels` values per pixel, row-major).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ImageU8 {
-    pub width: usize,
-    pub height: usize,
-    pub channels: usize,
-    pub data: Vec<u8>,
-}
-
+/// Pillow's resize as a method of the image type (the type itself: `formats::image`).
 impl ImageU8 {
-    /// Wraps a buffer; panics (a bug, not bad data) when its length does not match.
-    pub fn new(width: usize, height: usize, channels: usize, data: Vec<u8>) -> Self {
-        assert_eq!(data.len(), width * height * channels, "image buffer length");
-        ImageU8 {
-            width,
-            height,
-            channels,
-            data,
-        }
-    }
-
     /// Resizes as Pillow's `Image.resize((width, height), filter)` does.
     pub fn resize(&self, width: usize, height: usize, filter: Filter) -> ImageU8 {
         assert!(width > 0 && height > 0, "resize to an empty image");
@@ -191,23 +174,6 @@ impl ImageU8 {
                 }
             });
         ImageU8::new(self.width, height, self.channels, out)
-    }
-
-    /// One channel as its own single-channel image.
-    pub fn channel(&self, channel: usize) -> ImageU8 {
-        assert!(
-            channel < self.channels,
-            "channel {channel} of {}",
-            self.channels
-        );
-        let data = self
-            .data
-            .iter()
-            .skip(channel)
-            .step_by(self.channels)
-            .copied()
-            .collect();
-        ImageU8::new(self.width, self.height, 1, data)
     }
 }
 

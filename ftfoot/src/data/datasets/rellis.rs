@@ -10,20 +10,24 @@ use nalgebra::{Matrix4, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::cache::{Cache, CacheKey};
-use super::calib::{project_with, read_rellis_calibration, Calibration};
-use super::depth::{project_depth, Collision, DepthImage};
-use super::error::{DataError, Result};
-use super::footprint::{footprint_mask_with_depth, FootprintConfig, Mask};
-use super::image_io::{image_size, read_label_channel0, read_rgb, write_mask_png};
-use super::lidar::read_scan;
-use super::loader::FrameSource;
-use super::normal_file::{read_normals_npy, write_normals_npy};
-use super::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
 use super::rellis_files::{
     file_name, first_existing, list_dir, list_images, list_scans, read_poses,
 };
 use super::report::{Problem, ScanReport};
-use super::sample::{build_sample, FrameData, Sample, SampleConfig};
+use crate::data::error::{DataError, Result};
+use crate::data::loader::FrameSource;
+use crate::data::mask::Mask;
+use crate::data::preprocess::depth::{project_depth, Collision};
+use crate::data::preprocess::footprint::{footprint_mask_with_depth, FootprintConfig};
+use crate::data::preprocess::normal_file::{read_normals_npy, write_normals_npy};
+use crate::data::preprocess::normals::{estimate_normals, NormalConfig, NormalPoint, PixelDepth};
+use crate::data::sample::{build_sample, FrameData, Sample, SampleConfig};
+use crate::formats::calib::rellis::read_rellis_calibration;
+use crate::formats::calib::Calibration;
+use crate::formats::depth_png::DepthImage;
+use crate::formats::image::{image_size, read_rgb};
+use crate::formats::kitti_scan::read_scan;
+use crate::formats::pinhole::project_homogeneous;
 
 /// The reference's frame windows (slices of the sorted scan list) of sequences 0..4.
 pub const REFERENCE_WINDOWS: [(usize, usize); 5] = [
@@ -312,8 +316,8 @@ impl RellisDataset {
                     file: format!("{:06}.png", frame.scan_id),
                 },
                 || compute(Collision::Nearest).map(DepthImage::quantized),
-                DepthImage::read_png,
-                |p, d| d.write_png(p),
+                |p| Ok(DepthImage::read_png(p)?),
+                |p, d| Ok(d.write_png(p)?),
             ),
         }
     }
@@ -330,7 +334,7 @@ impl RellisDataset {
                 .iter()
                 .filter(|p| !p.is_empty_return())
                 .filter_map(|p| {
-                    project_with(
+                    project_homogeneous(
                         &projection,
                         &Vector3::new(p.x as f64, p.y as f64, p.z as f64),
                         h,
@@ -375,23 +379,20 @@ impl RellisDataset {
             };
             footprint_mask_with_depth(poses, frame.scan_id, &seq.calib, size, cfg, depth.as_ref())
         };
-        let read = |p: &Path| -> Result<Mask> {
-            let image = read_label_channel0(p)?;
-            let data = image.data.iter().map(|&v| u8::from(v > 0)).collect();
-            Ok(Mask {
-                height: image.height,
-                width: image.width,
-                data,
-            })
-        };
         let key = CacheKey {
             kind: "foot_print",
             settings: cfg.cache_tag(),
             default_settings: FootprintConfig::rellis().cache_tag(),
             file: format!("{:06}.png", frame.scan_id),
         };
-        self.cached(seq, key, compute, read, write_mask_png)
-            .map(Some)
+        self.cached(
+            seq,
+            key,
+            compute,
+            |p| Ok(Mask::read_png(p)?),
+            |p, m| Ok(m.write_png(p)?),
+        )
+        .map(Some)
     }
 
     /// All preprocessing of a frame at full resolution.

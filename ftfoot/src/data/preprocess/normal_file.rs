@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use super::error::{DataError, Result};
 use super::normals::NormalPoint;
+use crate::data::error::{DataError, Result};
 
 const MAGIC: &[u8] = b"\x93NUMPY";
 

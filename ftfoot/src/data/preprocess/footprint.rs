@@ -9,9 +9,11 @@
 use nalgebra::{Matrix4, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::calib::{project_with, Calibration};
-use super::depth::DepthImage;
-use super::error::{DataError, Result};
+use crate::data::error::{DataError, Result};
+use crate::data::mask::Mask;
+use crate::formats::calib::Calibration;
+use crate::formats::depth_png::DepthImage;
+use crate::formats::pinhole::project_homogeneous;
 
 /// A horizontal axis of the LiDAR frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -137,32 +139,6 @@ impl FootprintConfig {
     }
 }
 
-/// A binary mask, row-major, 1 = footprint.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Mask {
-    pub height: usize,
-    pub width: usize,
-    pub data: Vec<u8>,
-}
-
-impl Mask {
-    pub fn zeros(height: usize, width: usize) -> Self {
-        Mask {
-            height,
-            width,
-            data: vec![0; height * width],
-        }
-    }
-
-    pub fn count(&self) -> usize {
-        self.data.iter().filter(|&&v| v != 0).count()
-    }
-
-    pub fn at(&self, row: usize, col: usize) -> u8 {
-        self.data[row * self.width + col]
-    }
-}
-
 /// The footprint of frame `frame_index` in a `height x width` image (no occlusion test).
 pub fn footprint_mask(
     poses: &[Matrix4<f64>],
@@ -216,7 +192,7 @@ pub fn footprint_mask_with_depth(
             if let Some(z) = cfg.flatten_z {
                 moved.z = z;
             }
-            let Some(hit) = project_with(&projection, &moved, height, width) else {
+            let Some(hit) = project_homogeneous(&projection, &moved, height, width) else {
                 continue;
             };
             if let Some((o, d)) = occlusion {

@@ -1,24 +1,15 @@
 //! Sparse depth images: LiDAR projected through the calibration, the reference's sparse
-//! "nearest" downscale, the uint16 PNG encoding (metres x 256) and the network scaling.
-
-use std::path::Path;
+//! "nearest" downscale and the network scaling (the image and its PNG: `formats::depth_png`).
 
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::calib::{project_with, Calibration};
-use super::error::{DataError, Result};
-use super::lidar::LidarPoint;
-
-/// A sparse depth image in metres, row-major; 0 means "no measurement".
-#[derive(Debug, Clone, PartialEq)]
-pub struct DepthImage {
-    pub height: usize,
-    pub width: usize,
-    pub metres: Vec<f32>,
-}
+use crate::formats::calib::Calibration;
+use crate::formats::depth_png::DepthImage;
+use crate::formats::kitti_scan::LidarPoint;
+use crate::formats::pinhole::project_homogeneous;
 
 /// What happens when two LiDAR points land on the same pixel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -58,105 +49,28 @@ impl DepthScale {
             v
         }
     }
+
+    /// The network's depth channel of a depth image (0 stays 0).
+    pub fn apply_image(&self, depth: &DepthImage) -> Vec<f32> {
+        depth.metres.iter().map(|&d| self.apply(d)).collect()
+    }
 }
 
-impl DepthImage {
-    pub fn empty(height: usize, width: usize) -> Self {
-        DepthImage {
-            height,
-            width,
-            metres: vec![0.0; height * width],
-        }
-    }
-
-    pub fn at(&self, row: usize, col: usize) -> f32 {
-        self.metres[row * self.width + col]
-    }
-
-    /// Number of pixels holding a measurement.
-    pub fn count_valid(&self) -> usize {
-        self.metres.iter().filter(|&&d| d > 0.0).count()
-    }
-
-    /// The reference's sparse nearest downscale: every measured source pixel (h, w) is written
-    /// to (floor(h*H'/H), floor(w*W'/W)); the last write in raster order wins. Integer
-    /// arithmetic keeps the mapping exact where the reference's float ratio could round.
-    pub fn downscale_sparse(&self, height: usize, width: usize) -> DepthImage {
-        let mut out = DepthImage::empty(height, width);
-        for h in 0..self.height {
-            let oh = h * height / self.height;
-            for w in 0..self.width {
-                let d = self.metres[h * self.width + w];
-                if d > 0.0 {
-                    out.metres[oh * width + w * width / self.width] = d;
-                }
+/// The reference's sparse nearest downscale: every measured source pixel (h, w) is written to
+/// (floor(h*H'/H), floor(w*W'/W)); the last write in raster order wins. Integer arithmetic
+/// keeps the mapping exact where the reference's float ratio could round.
+pub fn downscale_sparse(depth: &DepthImage, height: usize, width: usize) -> DepthImage {
+    let mut out = DepthImage::empty(height, width);
+    for h in 0..depth.height {
+        let oh = h * height / depth.height;
+        for w in 0..depth.width {
+            let d = depth.metres[h * depth.width + w];
+            if d > 0.0 {
+                out.metres[oh * width + w * width / depth.width] = d;
             }
         }
-        out
     }
-
-    /// The network's depth channel under `scale` (0 stays 0).
-    pub fn scaled(&self, scale: DepthScale) -> Vec<f32> {
-        self.metres.iter().map(|&d| scale.apply(d)).collect()
-    }
-
-    /// Depths rounded to the 1/256 m steps of the PNG encoding, so that a computed image
-    /// and its cached copy are identical.
-    pub fn quantized(mut self) -> DepthImage {
-        for d in &mut self.metres {
-            *d = (*d * 256.0).round().clamp(0.0, u16::MAX as f32) / 256.0;
-        }
-        self
-    }
-
-    /// Reads a uint16 depth PNG holding metres x 256 (ORFD's `sparse_depth`/`dense_depth`, and
-    /// this crate's depth cache).
-    pub fn read_png(path: &Path) -> Result<DepthImage> {
-        let image = image::open(path).map_err(|source| DataError::Image {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let gray = match image {
-            image::DynamicImage::ImageLuma16(gray) => gray,
-            other => {
-                return Err(DataError::ImageFormat {
-                    path: path.to_path_buf(),
-                    found: format!("{:?}", other.color()),
-                    expected: "a 16-bit grayscale PNG (metres x 256)".into(),
-                })
-            }
-        };
-        let (width, height) = (gray.width() as usize, gray.height() as usize);
-        let metres = gray
-            .into_raw()
-            .into_iter()
-            .map(|v| v as f32 / 256.0)
-            .collect();
-        Ok(DepthImage {
-            height,
-            width,
-            metres,
-        })
-    }
-
-    /// Writes the image as a uint16 PNG of metres x 256 (rounded; depths beyond 256 m saturate).
-    pub fn write_png(&self, path: &Path) -> Result<()> {
-        let raw: Vec<u16> = self
-            .metres
-            .iter()
-            .map(|&d| (d * 256.0).round().clamp(0.0, u16::MAX as f32) as u16)
-            .collect();
-        let buffer = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(
-            self.width as u32,
-            self.height as u32,
-            raw,
-        )
-        .expect("buffer length is height * width");
-        buffer.save(path).map_err(|source| DataError::Image {
-            path: path.to_path_buf(),
-            source,
-        })
-    }
+    out
 }
 
 /// Projects a scan into a `height x width` depth image (the reference's `depth from LiDAR`).
@@ -181,7 +95,7 @@ pub fn project_depth(
             continue;
         }
         let point = Vector3::new(p.x as f64, p.y as f64, p.z as f64);
-        let Some(hit) = project_with(&projection, &point, height, width) else {
+        let Some(hit) = project_homogeneous(&projection, &point, height, width) else {
             continue;
         };
         let slot = &mut out.metres[hit.row * width + hit.col];
@@ -241,7 +155,7 @@ mod tests {
         d.metres[0] = 1.0; // (0, 0) -> (0, 0)
         d.metres[2 * 6 + 2] = 3.0; // (2, 2) -> (0, 0), later in raster order
         d.metres[5 * 6 + 5] = 7.0; // (5, 5) -> (1, 1)
-        let small = d.downscale_sparse(2, 2);
+        let small = downscale_sparse(&d, 2, 2);
         assert_eq!(small.metres, vec![3.0, 0.0, 0.0, 7.0]);
     }
 

@@ -1,12 +1,14 @@
 //! Binary LiDAR files: KITTI-style `.bin` scans (little-endian float32 records; RELLIS has 4
-//! values per point x, y, z, intensity, ORFD's Hesai scans 5) and RELLIS `.label` files.
+//! values per point x, y, z, intensity, ORFD's Hesai scans 5, the fifth the ring) and RELLIS
+//! `.label` files.
 
 use std::path::Path;
 
-use super::error::{DataError, Result};
+use super::error::{FormatError, Result};
+use super::files::{read_file, write_file};
 
-/// One LiDAR return in the sensor frame, metres.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One LiDAR return in the sensor frame, metres, as a scan record stores it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LidarPoint {
     pub x: f32,
     pub y: f32,
@@ -19,6 +21,11 @@ impl LidarPoint {
     pub fn is_empty_return(&self) -> bool {
         self.x == 0.0 && self.y == 0.0 && self.z == 0.0
     }
+
+    /// The 4-value record `[x, y, z, intensity]`.
+    pub fn record(&self) -> [f32; 4] {
+        [self.x, self.y, self.z, self.intensity]
+    }
 }
 
 /// Reads a `.bin` scan with `values_per_point` float32 values per point (4 or more; the first
@@ -28,10 +35,10 @@ pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>
         values_per_point >= 4,
         "a point record has at least x, y, z, intensity"
     );
-    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    let bytes = read_file(path)?;
     let point_bytes = 4 * values_per_point;
     if bytes.len() % point_bytes != 0 {
-        return Err(DataError::TruncatedScan {
+        return Err(FormatError::TruncatedScan {
             path: path.to_path_buf(),
             bytes: bytes.len() as u64,
             point_bytes,
@@ -56,22 +63,21 @@ pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>
         .collect())
 }
 
-/// Writes a 4-value `.bin` scan (for fixtures and tools).
-pub fn write_scan(path: &Path, points: &[LidarPoint]) -> Result<()> {
-    let mut bytes = Vec::with_capacity(points.len() * 16);
-    for p in points {
-        for v in [p.x, p.y, p.z, p.intensity] {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    std::fs::write(path, bytes).map_err(|e| DataError::io(path, e))
+/// Writes a `.bin` scan of `N`-value records (4 for RELLIS, 5 for ORFD).
+pub fn write_scan<const N: usize>(path: &Path, records: &[[f32; N]]) -> Result<()> {
+    let bytes: Vec<u8> = records
+        .iter()
+        .flatten()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    write_file(path, &bytes)
 }
 
 /// Reads a RELLIS `.label` file: one uint32 per point, the low 16 bits being the class id.
 pub fn read_point_labels(path: &Path) -> Result<Vec<u16>> {
-    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    let bytes = read_file(path)?;
     if bytes.len() % 4 != 0 {
-        return Err(DataError::TruncatedScan {
+        return Err(FormatError::TruncatedScan {
             path: path.to_path_buf(),
             bytes: bytes.len() as u64,
             point_bytes: 4,

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::error::{DataError, Result};
+use crate::data::error::{DataError, Result};
 
 /// What a cached file is: its kind (folder), the settings it was made with, the reference's
 /// settings (which keep the plain folder name) and its file name.

@@ -1,0 +1,63 @@
+//! Camera calibration of both datasets: intrinsics K and the rigid LiDAR->camera transform,
+//! read from (and written as) RELLIS-3D `camera_info.txt` + `transforms.yaml` or ORFD's
+//! per-frame `calib/<ts>.txt`.
+
+pub mod orfd;
+pub mod rellis;
+
+use nalgebra::{Matrix3, Matrix4, Vector3};
+
+use super::error::{FormatError, Result};
+use super::pinhole::{project_homogeneous, Projected};
+
+/// Pinhole intrinsics plus the LiDAR->camera extrinsic of one camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// 3x3 intrinsics `[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]` (ORFD stores a full matrix).
+    pub intrinsics: Matrix3<f64>,
+    /// Maps homogeneous LiDAR points to camera coordinates (x right, y down, z forward).
+    pub lidar_to_camera: Matrix4<f64>,
+}
+
+impl Calibration {
+    /// Builds a calibration from `fx fy cx cy` and a LiDAR->camera transform.
+    pub fn from_pinhole(fx: f64, fy: f64, cx: f64, cy: f64, lidar_to_camera: Matrix4<f64>) -> Self {
+        let intrinsics = Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0);
+        Calibration {
+            intrinsics,
+            lidar_to_camera,
+        }
+    }
+
+    /// The reference's 4x4 projection `K4 * T`, K4 being the identity with K in its corner.
+    pub fn projection(&self) -> Matrix4<f64> {
+        let mut k4 = Matrix4::identity();
+        k4.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.intrinsics);
+        k4 * self.lidar_to_camera
+    }
+
+    /// Projects a LiDAR point into a `height x width` image with the reference's rule (see
+    /// [`project_homogeneous`]; use that with [`Calibration::projection`] in loops).
+    pub fn project(
+        &self,
+        point: &Vector3<f64>,
+        height: usize,
+        width: usize,
+    ) -> Option<Projected<f64>> {
+        project_homogeneous(&self.projection(), point, height, width)
+    }
+
+    /// The point in camera coordinates (x right, y down, z forward), metres.
+    pub fn to_camera(&self, point: &Vector3<f64>) -> Vector3<f64> {
+        (self.lidar_to_camera * point.push(1.0)).xyz()
+    }
+}
+
+/// Parses a number of a calibration file; NaN and infinities are errors.
+fn parse_f64(path: &std::path::Path, line: usize, token: &str) -> Result<f64> {
+    token
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| FormatError::parse(path, line, format!("`{token}` is not a finite number")))
+}
