@@ -129,7 +129,7 @@ fn depth_pngs_round_trip_to_the_encoding_step() {
     let back = DepthImage::read_png(&path).unwrap();
     assert_eq!(back, depth.clone().quantized());
     assert_eq!(back.at(1, 1), 12.5);
-    assert_eq!(back.at(1, 2), 3.0 + 1.0 / 128.0);
+    assert_eq!(back.at(1, 2), 3.0 + 1.0 / 256.0);
     assert_eq!(back.at(2, 3), 65535.0 / 256.0);
     // The slice writer the world uses encodes the same way.
     let again = dir.path().join("e.png");
