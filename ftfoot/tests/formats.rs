@@ -172,7 +172,7 @@ fn images_round_trip_as_png_and_approximately_as_jpeg() {
     assert_eq!(raw, values);
 
     // JPEG is lossy: a flat colour survives within a few levels.
-    let flat = vec![120u8, 60, 200].repeat(16 * 16);
+    let flat = [120u8, 60, 200].repeat(16 * 16);
     let jpg = dir.path().join("flat.jpg");
     write_jpeg(&jpg, &flat, 16, 16).unwrap();
     let back = read_rgb(&jpg).unwrap();
