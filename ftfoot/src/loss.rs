@@ -1,4 +1,4 @@
-//! The four training losses of the reference (section 3 of the reference notes), composed
+//! The four training losses of the reference (docs/method.md §3), composed
 //! from tape ops so that each one's gradient is exact and can be studied on its own.
 
 use autograd::{Float, Result, Tensor};

@@ -1,4 +1,4 @@
-//! The reference's small conv units (section 2.2 and 2.6 of the reference notes):
+//! The reference's small conv units (docs/method.md §2.2 and 2.6):
 //!
 //! - `Basic2d`: conv k x k (stride 1) -> [BN] -> ReLU. With BN the conv has no bias; without,
 //!   it has one. The ReLU is always there. Names: `conv.0` (the conv), `conv.bn`.

@@ -1,4 +1,4 @@
-//! The guide filter layer (GFL, section 2.6 of the reference notes), for X (the extraction
+//! The guide filter layer (GFL, docs/method.md §2.6), for X (the extraction
 //! feature that is filtered) and G (the guidance), both (B, C, H, W):
 //!
 //! 1. confidence M = softmax_c(ReLU(conv00(cat[X, G])))            (B, 2, H, W)

@@ -1,4 +1,4 @@
-//! The footprint supervision module (section 2.7 of the reference notes, `RW_Module` with
+//! The footprint supervision module (docs/method.md §2.7, `RW_Module` with
 //! shrink factor 1): for R0 (B, C, H, W) and N = H W,
 //!
 //!   Q = query_conv(R0), K = key_conv(R0) (1x1, C -> C/8, bias), V = value_conv(R0) (C -> C),

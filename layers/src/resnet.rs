@@ -1,4 +1,4 @@
-//! ResNet-18 building blocks as the reference uses them (section 2.2 of the reference notes).
+//! ResNet-18 building blocks as the reference uses them (docs/method.md §2.2).
 //!
 //! BasicBlock: conv3x3(stride) -> BN -> ReLU -> conv3x3 -> BN, plus the identity (through a
 //! strided conv1x1 -> BN projection when the stride or channel count changes), then ReLU unless

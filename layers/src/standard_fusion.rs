@@ -1,4 +1,4 @@
-//! The STANDARD4 ablation (section 2.11 of the reference notes): the guide filter layer's slot
+//! The STANDARD4 ablation (docs/method.md §2.11): the guide filter layer's slot
 //! filled with plain convolutions, cat[X, G] -> 3 x Basic2d(2C->2C, 3x3, BN) ->
 //! Basic2d(2C->2C, 1x1, BN) -> Basic2d(2C->C, 3x3, BN). Names conv1 .. conv5.
 

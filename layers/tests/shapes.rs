@@ -1,5 +1,5 @@
-//! Output shapes of each module at the sizes the model uses them (section 2.3-2.8 of the
-//! reference notes), some at the real 360x640-input sizes and the big early stages at an
+//! Output shapes of each module at the sizes the model uses them (docs/method.md §2.3-2.8),
+//! some at the real 360x640-input sizes and the big early stages at an
 //! eighth of them (the shapes scale).
 
 use autograd::{Tape, Tensor};

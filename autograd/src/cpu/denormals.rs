@@ -2,7 +2,7 @@
 //!
 //! A softmax over large-magnitude affinities writes many float32 denormals (values below
 //! ~1.2e-38); every later multiply that touches them takes a microcode assist and can run an
-//! order of magnitude slower (PyTorch's random walk: 13x, see perf-anchors.md). Setting FTZ/DAZ
+//! order of magnitude slower (PyTorch's random walk: 13x, see docs/method.md §8). Setting FTZ/DAZ
 //! treats them as zero instead, which changes results only below the smallest normal number.
 //!
 //! The floating-point control word is per thread, so it has to be set on the caller and on every

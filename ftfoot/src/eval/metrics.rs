@@ -1,4 +1,4 @@
-//! Freespace metrics as the reference computes them (section 6.1 of the reference notes): a
+//! Freespace metrics as the reference computes them (docs/method.md §6.1): a
 //! 2x2 confusion matrix accumulated over every pixel of a split, with class 1 = traversable.
 
 use serde::Serialize;

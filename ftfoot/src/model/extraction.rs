@@ -1,4 +1,4 @@
-//! The extraction network (section 2.3 of the reference notes): a small ResNet-18-like
+//! The extraction network (docs/method.md §2.3): a small ResNet-18-like
 //! encoder-decoder on the RGB-D input, and the surface-normal head on its last feature.
 
 use autograd::{Float, Tape, Tensor};

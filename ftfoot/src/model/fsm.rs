@@ -1,4 +1,4 @@
-//! The footprint supervision module and the head (sections 2.7-2.8 of the reference notes):
+//! The footprint supervision module and the head (docs/method.md §2.7-2.8):
 //! one random-walk step over a softmax affinity of the fused feature, then a BasicBlock without
 //! its final ReLU, Dropout2d and a 1x1 conv to two logits (channel 1 = traversable).
 

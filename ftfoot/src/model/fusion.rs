@@ -1,4 +1,4 @@
-//! The fusion network (section 2.5 of the reference notes): a second ResNet encoder on the
+//! The fusion network (docs/method.md §2.5): a second ResNet encoder on the
 //! predicted normals; after each of its first four stages a fusion layer (a guide filter layer
 //! in GFL4) filters the extraction decoder feature of the same size, guided by the stage's
 //! output, and its result feeds the next stage. A short decoder brings the deepest features of

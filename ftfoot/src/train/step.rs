@@ -1,4 +1,4 @@
-//! The losses of one training step (section 3 of the reference notes): a forward on the
+//! The losses of one training step (docs/method.md §3): a forward on the
 //! batch, a second forward without gradients on a transformed copy (in train mode, so batch
 //! norm uses and updates batch statistics as the reference does), and the four terms.
 
