@@ -2,8 +2,8 @@
 //! cross, and footprints projected from the path (the reference's disc 1 m ahead of and 1 m
 //! below the LiDAR, next 150 poses) land on its traversable ground.
 
-use ftfoot::world::classes::{Class, ALL_CLASSES};
-use ftfoot::world::drive::route_margin;
+use ftfoot::world::driving::drive::route_margin;
+use ftfoot::world::terrain::classes::{Class, ALL_CLASSES};
 use ftfoot::world::{
     render_frame, CameraConfig, Conditions, Lighting, PlatformKind, PreparedWorld, Rig,
     WorldConfig, ALL_PLATFORMS,

@@ -1,7 +1,7 @@
 //! Geometry of the world's sensors: ray-cast depth against analytic planes, and LiDAR points
 //! projected into the camera agreeing with the rendered depth.
 
-use ftfoot::world::classes::Class;
+use ftfoot::world::terrain::classes::Class;
 use ftfoot::world::{
     render_frame, CameraConfig, Conditions, HeightField, LidarConfig, Lighting, Rig, World,
     WorldConfig,

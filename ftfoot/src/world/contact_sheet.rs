@@ -2,12 +2,12 @@
 //! columns RGB, depth, and traversability of two platforms painted over the image
 //! (green = can go, red = cannot, sky unchanged).
 
-use super::conditions::Lighting;
 use super::generate::{GenerateConfig, PreparedWorld};
-use super::platform::PlatformKind;
-use super::render::FrameRender;
-use super::WorldError;
 use crate::formats::image::write_rgb_png;
+use crate::world::driving::platform::PlatformKind;
+use crate::world::sensors::conditions::Lighting;
+use crate::world::sensors::render::FrameRender;
+use crate::world::WorldError;
 use std::path::Path;
 
 /// Render the sheet for `seed` into `path` (PNG); panels are half the camera resolution.

@@ -1,20 +1,20 @@
 //! `generate`: build a world, drive a platform through it and write a complete sequence in the
 //! RELLIS-3D or ORFD layout plus the world's extras. Same configuration, same bytes.
 
-use super::camera::Rig;
-use super::conditions::{Conditions, Lighting};
-use super::drive::{drive, Drive};
-use super::extras::{class_table, ExtrasWriter};
-use super::lidar::{LidarConfig, LidarPoint};
-use super::noise::hash2;
-use super::orfd_layout::OrfdWriter;
-use super::platform::{PlatformKind, ALL_PLATFORMS};
-use super::rellis_layout::RellisWriter;
-use super::render::{render_frame, FrameRender};
-use super::scene::{World, WorldConfig};
-use super::traversability::Traversability;
-use super::WorldError;
 use crate::formats::files::{create_dir, write_file};
+use crate::world::driving::drive::{drive, Drive};
+use crate::world::driving::platform::{PlatformKind, ALL_PLATFORMS};
+use crate::world::driving::traversability::Traversability;
+use crate::world::sensors::camera::Rig;
+use crate::world::sensors::conditions::{Conditions, Lighting};
+use crate::world::sensors::lidar::{LidarConfig, LidarPoint};
+use crate::world::sensors::render::{render_frame, FrameRender};
+use crate::world::terrain::noise::hash2;
+use crate::world::terrain::scene::{World, WorldConfig};
+use crate::world::writers::extras::{class_table, ExtrasWriter};
+use crate::world::writers::orfd_layout::OrfdWriter;
+use crate::world::writers::rellis_layout::RellisWriter;
+use crate::world::WorldError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -173,9 +173,9 @@ impl GenerateConfig {
             columns: 256,
             ..LidarConfig::default()
         };
-        cfg.rig.camera = super::CameraConfig {
+        cfg.rig.camera = crate::world::CameraConfig {
             mount_height: cfg.rig.camera.mount_height,
-            ..super::CameraConfig::orfd_like(160, 90)
+            ..crate::world::CameraConfig::orfd_like(160, 90)
         };
         cfg
     }
@@ -292,7 +292,7 @@ fn summarise(prepared: &PreparedWorld, drive: &Drive) -> GenerateSummary {
             .iter()
             .map(|t| (t.platform.kind.name().to_string(), t.passable_fraction()))
             .collect(),
-        class_fraction: super::classes::ALL_CLASSES
+        class_fraction: crate::world::terrain::classes::ALL_CLASSES
             .iter()
             .filter(|c| fractions[**c as usize] > 0.0)
             .map(|c| (c.name().to_string(), fractions[*c as usize]))

@@ -5,40 +5,30 @@
 //! The same seed and options always give the same world and byte-identical files. The world
 //! frame is x east, y north, z up, metres, with the map spanning [0, size]² ; every pose and
 //! cost map written refers to it.
+//!
+//! Folders in pipeline order: `terrain` (the ground and what stands on it), `sensors` (camera,
+//! LiDAR, lighting), `driving` (platforms, their ground truth, the route), `writers` (the
+//! dataset layouts and extras, through `crate::formats`); `generate` ties them together and
+//! `contact_sheet` draws a preview.
 
-pub mod camera;
-pub mod classes;
-pub mod conditions;
 pub mod contact_sheet;
-pub mod drive;
-pub mod extras;
+pub mod driving;
 pub mod generate;
-pub mod grid_filter;
-pub mod heightfield;
-pub mod heightfield_ray;
-pub mod lidar;
-pub mod noise;
-pub mod orfd_layout;
-pub mod placement;
-pub mod platform;
-pub mod rellis_layout;
-pub mod render;
-pub mod scene;
+pub mod sensors;
 pub mod terrain;
-pub mod traversability;
-pub mod trees;
+pub mod writers;
 
-pub use camera::{CameraConfig, Rig};
-pub use classes::{Class, ALL_CLASSES};
-pub use conditions::{Conditions, Lighting};
-pub use drive::{drive, Drive};
+pub use driving::drive::{drive, Drive};
+pub use driving::platform::{Platform, PlatformKind, ALL_PLATFORMS};
+pub use driving::traversability::Traversability;
 pub use generate::{generate, GenerateConfig, GenerateSummary, Layout, PreparedWorld};
-pub use heightfield::HeightField;
-pub use lidar::{LidarConfig, LidarPoint};
-pub use platform::{Platform, PlatformKind, ALL_PLATFORMS};
-pub use render::{render_frame, FrameRender};
-pub use scene::{Layer, SceneHit, World, WorldConfig};
-pub use traversability::Traversability;
+pub use sensors::camera::{CameraConfig, Rig};
+pub use sensors::conditions::{Conditions, Lighting};
+pub use sensors::lidar::{LidarConfig, LidarPoint};
+pub use sensors::render::{render_frame, FrameRender};
+pub use terrain::classes::{Class, ALL_CLASSES};
+pub use terrain::heightfield::HeightField;
+pub use terrain::scene::{Layer, SceneHit, World, WorldConfig};
 
 /// Everything that can go wrong building a world or writing a dataset.
 #[derive(Debug, thiserror::Error)]

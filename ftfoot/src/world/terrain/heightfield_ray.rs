@@ -5,7 +5,7 @@
 //! vertex. Inside a cell the bilinear surface along the ray is a quadratic in t, solved exactly,
 //! so a plane or a slope gives the analytic distance.
 
-use super::heightfield::HeightField;
+use crate::world::terrain::heightfield::HeightField;
 use nalgebra::Vector3;
 
 /// Cell counts per block of each coarse level, finest first.

@@ -1,13 +1,13 @@
 //! Camera rendering by ray casting: shaded RGB, dense depth, per-pixel class, exact surface
 //! normal and the world vertex each pixel sees (for per-platform traversability images).
 
-use super::camera::CameraConfig;
-use super::classes::Class;
-use super::conditions::Conditions;
-use super::noise::{cell_value, hash2, unit, Noise2};
-use super::scene::{Layer, SceneHit, World};
-use super::traversability::Traversability;
-use super::trees::TreePart;
+use crate::world::driving::traversability::Traversability;
+use crate::world::sensors::camera::CameraConfig;
+use crate::world::sensors::conditions::Conditions;
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::noise::{cell_value, hash2, unit, Noise2};
+use crate::world::terrain::scene::{Layer, SceneHit, World};
+use crate::world::terrain::trees::TreePart;
 use nalgebra::{Isometry3, Vector3};
 use rayon::prelude::*;
 

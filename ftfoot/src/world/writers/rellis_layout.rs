@@ -11,15 +11,15 @@
 //! The LiDAR frame is x forward, y left, z up; scans are organised column-major with zeros for
 //! missing returns, like the real Ouster scans.
 
-use super::camera::Rig;
-use super::lidar::LidarPoint;
-use super::render::FrameRender;
-use super::WorldError;
 use crate::formats::calib::rellis::{write_camera_info, write_rellis_transforms};
 use crate::formats::files::{create_dir, write_file};
 use crate::formats::image::write_jpeg;
 use crate::formats::kitti_scan::write_scan;
 use crate::formats::poses::{write_poses, PoseDigits, PoseFormat};
+use crate::world::sensors::camera::Rig;
+use crate::world::sensors::lidar::LidarPoint;
+use crate::world::sensors::render::FrameRender;
+use crate::world::WorldError;
 use nalgebra::{Isometry3, Matrix4};
 use std::path::{Path, PathBuf};
 

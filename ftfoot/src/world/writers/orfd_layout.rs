@@ -20,10 +20,6 @@
 //! lidar_R is the identity and lidar_T zero. Intensity is on the Hesai 0-255 scale and the
 //! fifth value is the beam (ring) number.
 
-use super::camera::Rig;
-use super::lidar::LidarPoint;
-use super::render::FrameRender;
-use super::WorldError;
 use crate::formats::calib::orfd::{write_orfd_calib, OrfdCalib};
 use crate::formats::depth_png::write_depth_png;
 use crate::formats::files::create_dir;
@@ -31,6 +27,10 @@ use crate::formats::image::{write_gray_png, write_rgb_png};
 use crate::formats::kitti_scan::write_scan;
 use crate::formats::pinhole::Pinhole;
 use crate::formats::poses::{write_poses, PoseDigits, PoseFormat};
+use crate::world::sensors::camera::Rig;
+use crate::world::sensors::lidar::LidarPoint;
+use crate::world::sensors::render::FrameRender;
+use crate::world::WorldError;
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 use std::path::{Path, PathBuf};
 

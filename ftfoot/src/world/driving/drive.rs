@@ -4,12 +4,12 @@
 //! Routes keep a margin from every cell the platform cannot cross (half its width plus a
 //! buffer), so the driven path and the footprints ahead of it stay on passable ground.
 
-use super::classes::Class;
-use super::noise::hash2;
-use super::platform::Platform;
-use super::scene::World;
-use super::traversability::Traversability;
-use super::WorldError;
+use crate::world::driving::platform::Platform;
+use crate::world::driving::traversability::Traversability;
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::noise::hash2;
+use crate::world::terrain::scene::World;
+use crate::world::WorldError;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

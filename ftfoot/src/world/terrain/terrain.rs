@@ -1,7 +1,7 @@
 //! The bare terrain: fractal hills whose steepness varies from flat to steep, ridges and
 //! narrow gullies, plus fine roughness.
 
-use super::noise::{smoothstep, Noise2};
+use crate::world::terrain::noise::{smoothstep, Noise2};
 use rayon::prelude::*;
 
 /// Noise streams of the terrain (independent of the class streams).

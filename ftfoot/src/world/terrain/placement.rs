@@ -2,10 +2,10 @@
 //! height fields: `ground` (what wheels and most LiDAR beams meet: terrain, rocks, bushes,
 //! rubble, puddle beds) and `surface` (what the camera sees: ground plus reeds and water).
 
-use super::classes::Class;
-use super::grid_filter::box_mean;
-use super::noise::{hash2, smoothstep, unit, Noise2};
-use super::trees::Tree;
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::grid_filter::box_mean;
+use crate::world::terrain::noise::{hash2, smoothstep, unit, Noise2};
+use crate::world::terrain::trees::Tree;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

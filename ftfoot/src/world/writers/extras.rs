@@ -20,15 +20,15 @@
 //! `<stem>` is the image file's stem in the chosen layout (RELLIS `frame000012-…`, ORFD
 //! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
 
-use super::classes::{Class, ALL_CLASSES};
-use super::platform::PlatformKind;
-use super::render::FrameRender;
-use super::scene::World;
-use super::traversability::Traversability;
-use super::WorldError;
 use crate::formats::depth_png::write_depth_png;
 use crate::formats::files::{create_dir, write_file};
 use crate::formats::image::{write_gray16_png, write_gray_png, write_rgb_png};
+use crate::world::driving::platform::PlatformKind;
+use crate::world::driving::traversability::Traversability;
+use crate::world::sensors::render::FrameRender;
+use crate::world::terrain::classes::{Class, ALL_CLASSES};
+use crate::world::terrain::scene::World;
+use crate::world::WorldError;
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 

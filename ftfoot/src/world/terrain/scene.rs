@@ -1,12 +1,12 @@
 //! The world: terrain, classes and objects, built from a seed, and ray casting against it.
 
-use super::classes::Class;
-use super::heightfield::HeightField;
-use super::heightfield_ray::{intersect, MaxMip};
-use super::placement::place;
-use super::terrain::terrain_grid;
-use super::trees::{Forest, TreePart};
-use super::WorldError;
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::heightfield::HeightField;
+use crate::world::terrain::heightfield_ray::{intersect, MaxMip};
+use crate::world::terrain::placement::place;
+use crate::world::terrain::terrain::terrain_grid;
+use crate::world::terrain::trees::{Forest, TreePart};
+use crate::world::WorldError;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -111,7 +111,7 @@ impl World {
         ground: HeightField,
         surface: HeightField,
         classes: Vec<u8>,
-        trees: Vec<super::trees::Tree>,
+        trees: Vec<crate::world::terrain::trees::Tree>,
     ) -> World {
         let (sx, sy) = ground.size();
         World {

@@ -5,9 +5,9 @@
 //! highest, points without a return stored as zeros, coordinates in the LiDAR frame (x forward,
 //! y left, z up). Column 0 looks backwards and columns sweep clockwise seen from above.
 
-use super::classes::Class;
-use super::noise::{hash2, unit};
-use super::scene::{Layer, World};
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::noise::{hash2, unit};
+use crate::world::terrain::scene::{Layer, World};
 use nalgebra::{Isometry3, Vector3};
 
 /// A scan's point: x, y, z in the LiDAR frame and the intensity as reflectivity on the RELLIS

@@ -3,10 +3,10 @@
 //! its limit, no wheel-sized step exceeds its step height, and the ground does not rise into
 //! its belly.
 
-use super::classes::Class;
-use super::grid_filter::{box_mean, window_max, window_min};
-use super::platform::Platform;
-use super::scene::World;
+use crate::world::driving::platform::Platform;
+use crate::world::terrain::classes::Class;
+use crate::world::terrain::grid_filter::{box_mean, window_max, window_min};
+use crate::world::terrain::scene::World;
 use rayon::prelude::*;
 
 /// Cost of a cell the platform cannot cross (costs of crossable cells are below 0.5).
@@ -163,9 +163,9 @@ impl Traversability {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::heightfield::HeightField;
-    use crate::world::platform::PlatformKind;
-    use crate::world::scene::WorldConfig;
+    use crate::world::driving::platform::PlatformKind;
+    use crate::world::terrain::heightfield::HeightField;
+    use crate::world::terrain::scene::WorldConfig;
 
     fn world_of(f: impl Fn(f32, f32) -> f32, classes: impl Fn(f32, f32) -> Class) -> World {
         let (n, cell) = (201, 0.1);

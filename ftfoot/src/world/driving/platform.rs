@@ -1,6 +1,6 @@
 //! Robot platforms as data: size, slope and step limits, clearance and the classes they cross.
 
-use super::classes::Class;
+use crate::world::terrain::classes::Class;
 use serde::{Deserialize, Serialize};
 
 /// Which preset platform.

@@ -1,0 +1,11 @@
+//! Terrain: noise, height fields and their ray casting, grid filters, the semantic classes, their placement, trees, and the scene that holds them.
+
+pub mod classes;
+pub mod grid_filter;
+pub mod heightfield;
+pub mod heightfield_ray;
+pub mod noise;
+pub mod placement;
+pub mod scene;
+pub mod terrain;
+pub mod trees;

@@ -1,0 +1,110 @@
+//! The whole pipeline through the public API, at a tiny size: generate a procedural world,
+//! train GFL4 a few steps from its footprints, load the best checkpoint, evaluate it against
+//! the world's ground truth and write its predictions.
+
+use std::path::{Path, PathBuf};
+
+use ftfoot::data::{DataConfig, FrameSource, Source};
+use ftfoot::eval::predict::predict_to_pngs;
+use ftfoot::eval::run::{evaluate, EvalConfig};
+use ftfoot::train::checkpointing::load_trained;
+use ftfoot::train::{train, TrainConfig};
+use ftfoot::world::{generate, GenerateConfig, Layout};
+
+/// A fresh folder under the system temp dir, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(label: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("footprints-{label}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+const VALIDATION_FRAMES: usize = 6;
+
+fn tiny_world(root: &Path) {
+    for (split, seed, frames) in [("training", 11, 16), ("validation", 12, VALIDATION_FRAMES)] {
+        let mut cfg = GenerateConfig::small(Layout::Orfd, frames, seed, 60.0);
+        cfg.split = split.into();
+        let summary = generate(&cfg, root, &|_| {}).unwrap();
+        assert_eq!(summary.frames, frames, "{split}: every frame written");
+    }
+}
+
+fn data(root: &Path) -> DataConfig {
+    DataConfig {
+        root: root.to_path_buf(),
+        height: 48,
+        width: 80,
+        ..DataConfig::default()
+    }
+}
+
+#[test]
+fn generate_train_evaluate_predict() {
+    let scratch = Scratch::new("pipeline");
+    let root = scratch.0.join("world");
+    tiny_world(&root);
+
+    // Train: two epochs of three steps, choosing the checkpoint by validation IoU.
+    let out = scratch.0.join("train");
+    let cfg = TrainConfig {
+        data: data(&root),
+        epochs: 2,
+        max_steps_per_epoch: 3,
+        out: out.clone(),
+        ..TrainConfig::default()
+    };
+    let summary = train(&cfg, true).unwrap();
+    assert_eq!((summary.epochs_done, summary.steps), (2, 6));
+    let best = summary.best_metric.expect("validation IoU measured");
+    assert!((0.0..=1.0).contains(&best), "best IoU {best}");
+
+    // The best checkpoint loads with the config it was trained with.
+    let (model, trained) = load_trained(&out.join("model_best.safetensors")).unwrap();
+    assert_eq!(trained.data.height, 48);
+
+    // Evaluate on the held-out split: every frame has ground truth; the scores are rates.
+    let validation = Source::open(&data(&root), "validation", false).unwrap();
+    assert_eq!(validation.len(), VALIDATION_FRAMES);
+    let report = evaluate(&model, &validation, &EvalConfig::default(), true).unwrap();
+    assert_eq!(report.frames, VALIDATION_FRAMES);
+    let s = &report.scores;
+    for (name, v) in [
+        ("accuracy", s.accuracy),
+        ("precision", s.precision),
+        ("recall", s.recall),
+        ("iou", s.iou),
+    ] {
+        assert!((0.0..=1.0).contains(&v), "{name} = {v}");
+    }
+    // The checkpoint chosen by validation IoU scores that IoU on the same split.
+    assert!(
+        (s.iou - best).abs() < 1e-9,
+        "eval {} vs training's {best}",
+        s.iou
+    );
+
+    // Predict: a probability map and an overlay per frame.
+    let pngs = scratch.0.join("predict");
+    let predicted = predict_to_pngs(&model, &validation, &pngs, 4).unwrap();
+    assert_eq!(predicted.frames, 4);
+    let written = std::fs::read_dir(&pngs).unwrap().count();
+    assert_eq!(written, 8, "two PNGs per predicted frame");
+    let first = std::fs::read_dir(&pngs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().ends_with("_trav.png"))
+        .unwrap();
+    let image = image::open(&first).unwrap();
+    assert_eq!((image.width(), image.height()), (80, 48));
+}
