@@ -3,8 +3,8 @@
 use crate::world::terrain::classes::Class;
 use crate::world::terrain::heightfield::HeightField;
 use crate::world::terrain::heightfield_ray::{intersect, MaxMip};
+use crate::world::terrain::hills::terrain_grid;
 use crate::world::terrain::placement::place;
-use crate::world::terrain::terrain::terrain_grid;
 use crate::world::terrain::trees::{Forest, TreePart};
 use crate::world::WorldError;
 use nalgebra::Vector3;
