@@ -3,6 +3,7 @@
 pub mod metrics;
 pub mod plot;
 pub mod predict;
+pub mod row_prior;
 pub mod run;
 
 pub use metrics::{Confusion, FreespaceScores, ThresholdSweep};
