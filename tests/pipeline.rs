@@ -29,10 +29,10 @@ impl Drop for Scratch {
     }
 }
 
-const VALIDATION_FRAMES: usize = 6;
+const VALIDATION_FRAMES: usize = 8;
 
 fn tiny_world(root: &Path) {
-    for (split, seed, frames) in [("training", 11, 16), ("validation", 12, VALIDATION_FRAMES)] {
+    for (split, seed, frames) in [("training", 5, 24), ("validation", 6, VALIDATION_FRAMES)] {
         let mut cfg = GenerateConfig::small(Layout::Orfd, frames, seed, 60.0);
         cfg.split = split.into();
         let summary = generate(&cfg, root, &|_| {}).unwrap();
