@@ -6,25 +6,6 @@
 
 use crate::eval::metrics::Confusion;
 
-/// A ground-truth pixel: traversable or not. `u8` counts any non-zero value as traversable
-/// (the 0/1 freespace masks of the data side).
-pub trait TraversablePixel: Copy {
-    /// Whether the pixel is traversable.
-    fn is_traversable(self) -> bool;
-}
-
-impl TraversablePixel for bool {
-    fn is_traversable(self) -> bool {
-        self
-    }
-}
-
-impl TraversablePixel for u8 {
-    fn is_traversable(self) -> bool {
-        self > 0
-    }
-}
-
 /// Masks that cannot be fitted or scored together.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum RowPriorError {
@@ -52,7 +33,7 @@ pub struct RowPrior {
 /// The threshold of the reference's argmax: traversable where P > 0.5.
 pub const THRESHOLD: f64 = 0.5;
 
-fn checked<P>(height: usize, width: usize, mask: &[P]) -> Result<(), RowPriorError> {
+fn checked(height: usize, width: usize, mask: &[u8]) -> Result<(), RowPriorError> {
     if mask.len() != height * width {
         return Err(RowPriorError::Size {
             height,
@@ -65,9 +46,10 @@ fn checked<P>(height: usize, width: usize, mask: &[P]) -> Result<(), RowPriorErr
 
 impl RowPrior {
     /// Fits the share of traversable pixels in each row over `(height, width, mask)` frames
-    /// (row-major masks; widths may differ, heights may not).
-    pub fn fit<'a, P: TraversablePixel + 'a>(
-        masks: impl IntoIterator<Item = (usize, usize, &'a [P])>,
+    /// (row-major 0/1 masks as the data side holds them, non-zero = traversable; widths may
+    /// differ, heights may not).
+    pub fn fit<'a>(
+        masks: impl IntoIterator<Item = (usize, usize, &'a [u8])>,
     ) -> Result<Self, RowPriorError> {
         let mut counts: Option<(Vec<u64>, Vec<u64>)> = None;
         for (height, width, mask) in masks {
@@ -81,7 +63,7 @@ impl RowPrior {
                 });
             }
             for (row, pixels) in mask.chunks(width.max(1)).enumerate() {
-                traversable[row] += pixels.iter().filter(|p| p.is_traversable()).count() as u64;
+                traversable[row] += pixels.iter().filter(|&&p| p != 0).count() as u64;
                 total[row] += width as u64;
             }
         }
@@ -114,9 +96,9 @@ impl RowPrior {
     }
 
     /// The confusion matrix of its predictions against `masks`.
-    pub fn score<'a, P: TraversablePixel + 'a>(
+    pub fn score<'a>(
         &self,
-        masks: impl IntoIterator<Item = (usize, usize, &'a [P])>,
+        masks: impl IntoIterator<Item = (usize, usize, &'a [u8])>,
     ) -> Result<Confusion, RowPriorError> {
         let mut confusion = Confusion::default();
         for (height, width, mask) in masks {
@@ -127,7 +109,7 @@ impl RowPrior {
                     got: height,
                 });
             }
-            let truth: Vec<bool> = mask.iter().map(|p| p.is_traversable()).collect();
+            let truth: Vec<bool> = mask.iter().map(|&p| p != 0).collect();
             confusion.add(&truth, &self.predict(width));
         }
         Ok(confusion)
@@ -162,8 +144,8 @@ mod tests {
     }
 
     #[test]
-    fn bool_masks_fit_like_u8_masks() {
-        let m = [true, false, true, true];
+    fn exactly_one_half_is_not_traversable() {
+        let m = [1u8, 0, 1, 1];
         let prior = RowPrior::fit([(2, 2, &m[..])]).unwrap();
         assert_eq!(prior.probability(), &[0.5, 1.0]);
         // Exactly 0.5 is not above the threshold, as in the evaluation's argmax.
@@ -173,10 +155,7 @@ mod tests {
     #[test]
     fn mismatched_masks_are_errors() {
         let m = [1u8; 4];
-        assert_eq!(
-            RowPrior::fit::<u8>(std::iter::empty()),
-            Err(RowPriorError::Empty)
-        );
+        assert_eq!(RowPrior::fit(std::iter::empty()), Err(RowPriorError::Empty));
         assert_eq!(
             RowPrior::fit([(3, 2, &m[..])]),
             Err(RowPriorError::Size {
