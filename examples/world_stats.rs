@@ -13,11 +13,9 @@ use std::path::{Path, PathBuf};
 
 use ftfoot::data::{Calibration, Mask, OrfdConfig, OrfdDataset};
 use ftfoot::eval::row_prior::RowPrior;
+use ftfoot::formats::freespace::UNREACHABLE;
 use ftfoot::formats::image::read_gray;
 use ftfoot::world::Class;
-
-/// Ground-truth value of sky and of rays that leave the map.
-const UNREACHABLE: u8 = 128;
 
 /// Per pixel, whether its ray points below the LiDAR frame's x-y plane.
 fn below_horizon(calib: &Calibration, height: usize, width: usize) -> Vec<bool> {
@@ -39,12 +37,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: world_stats <orfd root> <split>".into());
     }
     let root = PathBuf::from(&args[1]);
-    let ds = OrfdDataset::open(&root, OrfdConfig::reference(&args[2]))?;
+    let mut cfg = OrfdConfig::reference(&args[2]);
+    // FOOTPRINT=exact keeps the future poses' own heights, =occluded adds the LiDAR-depth
+    // occlusion test, =both does both (the reference: neither).
+    let variant = std::env::var("FOOTPRINT").unwrap_or_default();
+    if let Some(f) = cfg.footprint.as_mut() {
+        if matches!(variant.as_str(), "exact" | "both") {
+            f.flatten_z = None;
+            f.centre[2] = -1.25;
+        }
+        if matches!(variant.as_str(), "occluded" | "both") {
+            f.occlusion = Some(Default::default());
+        }
+    }
+    cfg.use_cache = variant.is_empty();
+    let ds = OrfdDataset::open(&root, cfg)?;
 
     let mut truths: Vec<Mask> = Vec::new();
     let (mut share_sum, mut share_frames) = (0.0, 0usize);
     let (mut foot, mut foot_ok) = (0usize, 0usize);
     let mut classes: BTreeMap<u8, usize> = BTreeMap::new();
+    let mut wrong_foot: BTreeMap<u8, usize> = BTreeMap::new();
     for (i, frame) in ds.frames().iter().enumerate() {
         let (Some(truth), Some(gt_path)) = (ds.freespace(i)?, &frame.ground_truth) else {
             continue;
@@ -72,9 +85,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             share_frames += 1;
         }
         if let Some(f) = ds.footprint(i)? {
-            for (a, b) in f.data.iter().zip(&truth.data) {
+            for (p, (a, b)) in f.data.iter().zip(&truth.data).enumerate() {
                 foot += usize::from(*a > 0);
                 foot_ok += usize::from(*a > 0 && *b > 0);
+                if let (true, 0, Some(c)) = (*a > 0, *b, &class_image) {
+                    *wrong_foot.entry(c.data[p]).or_default() += 1;
+                }
             }
         }
         truths.push(truth);
@@ -103,6 +119,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for (id, n) in &classes {
             let name = Class::from_id(*id).map_or("unknown", |c| c.name());
             println!("  {name:>8} {:.3}", *n as f64 / total as f64);
+        }
+    }
+    let wrong: usize = wrong_foot.values().sum();
+    if wrong > 0 {
+        println!("classes under footprint pixels on non-traversable ground:");
+        for (id, n) in &wrong_foot {
+            let name = Class::from_id(*id).map_or("unknown", |c| c.name());
+            println!("  {name:>8} {:.3}", *n as f64 / wrong as f64);
         }
     }
     Ok(())

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# The main job on the built-in procedural world: generate a training world and a held-out
-# validation world (ORFD layout, 320x180), train GFL4 from footprints alone for a bounded time,
-# then score it against the world's ground truth with the footprint and geometry baselines.
+# The main job on the built-in procedural world, with ORFD's three splits on three different
+# maps (ORFD layout, 320x180, Warthog ground truth): a training world (footprints only), a
+# validation world (only to choose the checkpoint) and a testing world (the reported scores).
+# Trains GFL4 from footprints alone for a bounded time, then scores `model_best` on the testing
+# world beside the footprint-mask, geometry (Warthog slope limit) and row-only baselines, and
+# draws four testing frames (RGB, footprint, prediction, ground truth) to eval/frames.png.
 # Usage: bash scripts/demo.sh [OUT_DIR] [TRAIN_MINUTES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,15 +16,17 @@ cargo build --profile "$profile" -p ftfoot --bin ftfoot
 dir=$([ "$profile" = release ] && echo release || echo debug)
 ftfoot="target/$dir/ftfoot"
 
-if [ ! -d "$out/world/Final_Dataset/training" ]; then
-  $ftfoot generate --seed 1 --layout orfd --platform warthog --frames "$frames" \
-    --width 320 --height 180 --split training --out "$out/world"
-fi
-if [ ! -d "$out/world/Final_Dataset/validation" ]; then
-  $ftfoot generate --seed 2 --layout orfd --platform warthog --frames $((frames / 3)) \
-    --width 320 --height 180 --split validation --out "$out/world"
-fi
+# split seed frames
+for spec in "training 1 $frames" "validation 2 $((frames / 3))" "testing 3 $frames"; do
+  read -r split seed count <<<"$spec"
+  if [ ! -d "$out/world/Final_Dataset/$split" ]; then
+    $ftfoot generate --seed "$seed" --layout orfd --platform warthog --frames "$count" \
+      --width 320 --height 180 --split "$split" --out "$out/world"
+  fi
+done
+# The world is hilly: footprints sit 1.25 m below each future pose (the ground actually driven),
+# not on the reference's flat plane below the current one, which leaves the ground over crests.
 $ftfoot train --data "$out/world" --height 180 --width 320 --epochs 50 \
-  --time-budget-min "$minutes" --out "$out/train"
-$ftfoot eval --checkpoint "$out/train/model_best.safetensors" --split validation \
-  --out "$out/eval"
+  --footprint-heights poses --time-budget-min "$minutes" --out "$out/train"
+$ftfoot eval --checkpoint "$out/train/model_best.safetensors" --split testing \
+  --figure-frames 4 --out "$out/eval"

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use ftfoot::data::{DataConfig, FrameSource, Source};
+use ftfoot::eval::figure::frames_figure;
 use ftfoot::eval::predict::predict_to_pngs;
 use ftfoot::eval::run::{evaluate, EvalConfig};
 use ftfoot::train::checkpointing::load_trained;
@@ -93,6 +94,36 @@ fn generate_train_evaluate_predict() {
         "eval {} vs training's {best}",
         s.iou
     );
+    // Baselines: calling everything traversable finds every traversable pixel, and over the
+    // ground alone (the world marks sky) its IoU, the traversable share, is higher.
+    let b = report
+        .baselines
+        .as_ref()
+        .expect("baselines are on by default");
+    assert_eq!(b.all_traversable.all.recall, 1.0);
+    assert!(b.all_traversable.ground.iou > b.all_traversable.all.iou);
+    // The row-only oracle, fitted on this split, beats calling everything traversable.
+    assert!(b.row_oracle.all.iou >= b.all_traversable.all.iou);
+    for v in [
+        b.geometry.all.iou,
+        b.geometry.ground.iou,
+        report.ground_scores.iou,
+    ] {
+        assert!((0.0..=1.0).contains(&v), "{v}");
+    }
+    let d = report.dependence;
+    assert!((0.0..=0.5).contains(&d.prediction_std), "{d:?}");
+    assert!(
+        d.zero_input_max_abs_diff >= d.zero_input_mean_abs_diff && d.zero_input_max_abs_diff <= 1.0
+    );
+
+    // The figure: four panels per frame, frames spread over the split.
+    let figure = scratch.0.join("frames.png");
+    let shown = frames_figure(&model, &validation, 2, &figure).unwrap();
+    assert_eq!(shown.len(), 2);
+    assert_ne!(shown[0], shown[1]);
+    let image = image::open(&figure).unwrap();
+    assert_eq!((image.width(), image.height()), (4 * 80 + 12, 2 * 48 + 4));
 
     // Predict: a probability map and an overlay per frame.
     let pngs = scratch.0.join("predict");

@@ -7,11 +7,12 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use crate::data::{DataConfig, Source};
+use crate::data::{DataConfig, FootprintHeights, Source};
 use crate::error::{Error, Result};
+use crate::eval::figure::frames_figure;
 use crate::eval::plot::precision_recall_png;
 use crate::eval::predict::predict_to_pngs;
-use crate::eval::run::{evaluate, EvalConfig};
+use crate::eval::run::{evaluate, EvalConfig, Scores};
 use crate::model::Variant;
 use crate::train::checkpointing::load_trained;
 use crate::train::{train, TrainConfig};
@@ -57,6 +58,10 @@ pub struct TrainArgs {
     /// Log every module's gradient norm at every step.
     #[arg(long)]
     pub log_grad_norms: bool,
+    /// ORFD footprint height: `flat` (the reference's plane 1.25 m below the LiDAR) or
+    /// `poses` (1.25 m below each future pose, for hilly ground).
+    #[arg(long)]
+    pub footprint_heights: Option<String>,
 }
 
 impl TrainArgs {
@@ -101,6 +106,17 @@ impl TrainArgs {
         }
         if let Some(v) = self.max_frames {
             cfg.data.max_frames = v;
+        }
+        if let Some(v) = &self.footprint_heights {
+            cfg.data.footprint_heights = match v.as_str() {
+                "flat" => FootprintHeights::Flat,
+                "poses" => FootprintHeights::Poses,
+                _ => {
+                    return Err(Error::Config(format!(
+                        "--footprint-heights {v:?}: flat or poses"
+                    )))
+                }
+            };
         }
         cfg.resume |= self.resume;
         cfg.log_gradient_norms |= self.log_grad_norms;
@@ -154,6 +170,13 @@ pub struct EvalArgs {
     /// Threshold on P(traversable) (0.5 = argmax, as the reference validates).
     #[arg(long, default_value_t = 0.5)]
     pub threshold: f64,
+    /// Slope limit of the geometry baseline, degrees (the platform's own; 25 = Warthog,
+    /// 30 = ATV, 20 = small UGV).
+    #[arg(long, default_value_t = 25.0)]
+    pub max_slope_deg: f64,
+    /// Also draw this many frames (RGB, footprint, prediction, ground truth) to frames.png.
+    #[arg(long, default_value_t = 0)]
+    pub figure_frames: usize,
     /// Where scores.json, sweep.csv and pr_curve.png go.
     #[arg(long)]
     pub out: PathBuf,
@@ -172,14 +195,17 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     let split = Source::open(&data_for(&cfg, &a.data), &a.split, false)?;
     let ecfg = EvalConfig {
         threshold: a.threshold,
+        max_slope_deg: a.max_slope_deg,
         ..EvalConfig::default()
     };
     let report = evaluate(&model, &split, &ecfg, false)?;
     std::fs::create_dir_all(&a.out).map_err(Error::io("create", &a.out))?;
     let scores = json!({
         "frames": report.frames, "threshold": a.threshold,
-        "model": report.scores, "confusion": report.confusion,
-        "baselines": report.baselines, "median_forward_ms": report.median_forward_ms,
+        "model": Scores { all: report.scores, ground: report.ground_scores },
+        "confusion": report.confusion, "input_dependence": report.dependence,
+        "baselines": report.baselines, "max_slope_deg": a.max_slope_deg,
+        "median_forward_ms": report.median_forward_ms,
     });
     let pretty = serde_json::to_string_pretty(&scores)?;
     let write = |name: &str, text: &str| {
@@ -200,19 +226,37 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     })?;
     println!("frames {}  (threshold {})", report.frames, a.threshold);
     println!(
-        "{:<22} {:>8} {:>9} {:>8} {:>8} {:>8}",
-        "", "acc", "precision", "recall", "F", "IoU"
+        "{:<24} {:>8} {:>9} {:>8} {:>8} {:>8} {:>10}",
+        "", "acc", "precision", "recall", "F", "IoU", "ground IoU"
     );
-    for (name, s) in [
-        ("model", report.scores),
-        ("baseline: footprint", report.baselines.footprint),
-        ("baseline: geometry", report.baselines.geometry),
-        ("all traversable", report.baselines.all_traversable),
-    ] {
+    let model_scores = Scores {
+        all: report.scores,
+        ground: report.ground_scores,
+    };
+    let mut rows = vec![("model", model_scores)];
+    if let Some(b) = &report.baselines {
+        rows.extend([
+            ("baseline: footprint", b.footprint),
+            ("baseline: geometry", b.geometry),
+            ("baseline: row-only oracle", b.row_oracle),
+            ("all traversable", b.all_traversable),
+        ]);
+    }
+    for (name, Scores { all: s, ground }) in rows {
         println!(
-            "{name:<22} {:>8.4} {:>9.4} {:>8.4} {:>8.4} {:>8.4}",
-            s.accuracy, s.precision, s.recall, s.f_score, s.iou
+            "{name:<24} {:>8.4} {:>9.4} {:>8.4} {:>8.4} {:>8.4} {:>10.4}",
+            s.accuracy, s.precision, s.recall, s.f_score, s.iou, ground.iou
         );
+    }
+    let d = report.dependence;
+    println!(
+        "prediction std across frames {:.4}; all-zero input vs frames: mean |dP| {:.4}, max {:.4}",
+        d.prediction_std, d.zero_input_mean_abs_diff, d.zero_input_max_abs_diff
+    );
+    if a.figure_frames > 0 {
+        let figure = a.out.join("frames.png");
+        let names = frames_figure(&model, &split, a.figure_frames, &figure)?;
+        println!("frames.png shows {}", names.join(", "));
     }
     println!(
         "median forward {:.1} ms/frame; wrote {}",

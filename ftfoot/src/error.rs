@@ -14,6 +14,9 @@ pub enum Error {
     Layers(#[from] layers::Error),
     #[error(transparent)]
     Tensor(#[from] autograd::Error),
+    /// Ground-truth masks the row-only oracle cannot be fitted on (sizes that disagree).
+    #[error("cannot fit the row-only oracle")]
+    RowPrior(#[from] crate::eval::row_prior::RowPriorError),
     /// A file or folder that could not be created, read or written.
     #[error("cannot {action} {}", path.display())]
     Io {

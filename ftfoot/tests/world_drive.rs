@@ -195,3 +195,71 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
         );
     }
 }
+
+/// Blocked share of the Warthog's vertices in the ring `inner..outer` metres around vertex `k`.
+fn blocked_share_around(p: &PreparedWorld, k: usize, inner: f32, outer: f32) -> f32 {
+    let world = &p.world;
+    let trav = p.trav(PlatformKind::Warthog);
+    let (nx, cell) = (world.ground.nx, world.ground.cell);
+    let (ci, cj) = ((k % nx) as i64, (k / nx) as i64);
+    let r = (outer / cell).ceil() as i64;
+    let (mut ring, mut blocked) = (0usize, 0usize);
+    for dj in -r..=r {
+        for di in -r..=r {
+            let d = ((di * di + dj * dj) as f32).sqrt() * cell;
+            let (i, j) = (ci + di, cj + dj);
+            let inside = i >= 0 && j >= 0 && i < nx as i64 && j < world.ground.ny as i64;
+            if inside && (inner..outer).contains(&d) {
+                ring += 1;
+                blocked += (trav.passable[j as usize * nx + i as usize] == 0) as usize;
+            }
+        }
+    }
+    blocked as f32 / ring.max(1) as f32
+}
+
+#[test]
+fn obstacles_line_the_trails_within_a_few_metres() {
+    let p = default_world();
+    let classes = &p.world.classes;
+    // Every 997th dirt vertex, and as many grass vertices: what is blocked 2-5 m around them.
+    let sample = |class: Class| -> Vec<usize> {
+        (0..classes.len())
+            .filter(|&k| classes[k] == class as u8)
+            .step_by(997)
+            .take(300)
+            .collect()
+    };
+    let mean = |ks: &[usize]| {
+        ks.iter()
+            .map(|&k| blocked_share_around(p, k, 2.0, 5.0))
+            .sum::<f32>()
+            / ks.len() as f32
+    };
+    let (trail, open) = (mean(&sample(Class::Dirt)), mean(&sample(Class::Grass)));
+    assert!(
+        trail > 0.15 && trail > open,
+        "blocked within 2-5 m: {trail:.3} beside trails, {open:.3} on open grass"
+    );
+}
+
+#[test]
+fn steep_grassy_berms_block_by_geometry_alone() {
+    // Grass the Warthog could cross by class but cannot stand on for its slope.
+    let p = default_world();
+    let trav = p.trav(PlatformKind::Warthog);
+    let limit = trav.platform.max_slope_deg;
+    let steep_grass = p
+        .world
+        .classes
+        .iter()
+        .zip(&trav.slope_deg)
+        .zip(&trav.passable)
+        .filter(|((&c, &s), &ok)| c == Class::Grass as u8 && s > limit + 5.0 && ok == 0)
+        .count();
+    let share = steep_grass as f32 / p.world.classes.len() as f32;
+    assert!(
+        share > 2e-3,
+        "steep blocked grass covers {share:.5} of the map"
+    );
+}

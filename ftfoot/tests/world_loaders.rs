@@ -3,7 +3,10 @@
 
 use std::path::PathBuf;
 
-use ftfoot::data::{FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset};
+use ftfoot::data::{
+    DataConfig, FootprintHeights, FrameSource, OrfdConfig, OrfdDataset, RellisConfig,
+    RellisDataset, Source,
+};
 use ftfoot::world::{generate, GenerateConfig, Layout};
 
 fn small(layout: Layout, frames: usize) -> GenerateConfig {
@@ -42,24 +45,46 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
     );
     assert!(s.freespace.is_some());
 
-    let (mut foot, mut on_ground) = (0usize, 0usize);
-    for i in 0..ds.len() {
-        let (Some(f), Some(truth)) = (ds.footprint(i).unwrap(), ds.freespace(i).unwrap()) else {
-            continue;
-        };
-        for (a, b) in f.data.iter().zip(&truth.data) {
-            if *a > 0 {
-                foot += 1;
-                on_ground += (*b > 0) as usize;
+    // The ground region leaves the sky out.
+    let (_, ground) = ds.ground_truth(0).unwrap().unwrap();
+    assert!(ground.count() > 0 && ground.count() < ground.data.len());
+
+    // Footprints land on traversable ground: the reference's flat plane mostly, the template
+    // below each future pose (for hilly ground) nearly always, and never less often.
+    let on_traversable = |ds: &OrfdDataset| {
+        let (mut foot, mut on_ground) = (0usize, 0usize);
+        for i in 0..ds.len() {
+            let (Some(f), Some(truth)) = (ds.footprint(i).unwrap(), ds.freespace(i).unwrap())
+            else {
+                continue;
+            };
+            for (a, b) in f.data.iter().zip(&truth.data) {
+                if *a > 0 {
+                    foot += 1;
+                    on_ground += (*b > 0) as usize;
+                }
             }
         }
-    }
-    let frac = on_ground as f64 / foot.max(1) as f64;
-    assert!(foot > 500, "only {foot} footprint pixels");
+        assert!(foot > 500, "only {foot} footprint pixels");
+        on_ground as f64 / foot as f64
+    };
+    let flat = on_traversable(&ds);
+    let data = DataConfig {
+        root: out.clone(),
+        height: 90,
+        width: 160,
+        footprint_heights: FootprintHeights::Poses,
+        ..DataConfig::default()
+    };
+    let Source::Orfd(below_poses) = Source::open(&data, "training", false).unwrap() else {
+        panic!("an ORFD source");
+    };
+    let poses = on_traversable(&below_poses);
     assert!(
-        frac >= 0.95,
-        "{:.1}% of footprint pixels are traversable",
-        100.0 * frac
+        flat >= 0.6 && poses >= 0.95 && poses >= flat,
+        "traversable footprint pixels: {:.1}% flat, {:.1}% below the poses",
+        100.0 * flat,
+        100.0 * poses
     );
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -235,6 +235,7 @@ mod tests {
                 normal_valid: vec![0],
                 footprint: None,
                 freespace: None,
+                ground_region: None,
                 flipped: flip,
             })
         }

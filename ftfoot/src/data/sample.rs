@@ -95,6 +95,8 @@ pub struct FrameData {
     pub footprint: Option<Mask>,
     /// ORFD freespace ground truth (1 = traversable), when present.
     pub freespace: Option<Mask>,
+    /// Where that ground truth shows ground (1) rather than sky or void (0).
+    pub ground_region: Option<Mask>,
 }
 
 /// One training sample; all planes are row-major `height x width`.
@@ -114,6 +116,8 @@ pub struct Sample {
     /// ORFD freespace ground truth at the camera's full resolution (the reference evaluates
     /// there), 1 = traversable; flipped with the sample.
     pub freespace: Option<Mask>,
+    /// Where `freespace` shows ground (1) rather than sky or void (0); flipped with it.
+    pub ground_region: Option<Mask>,
     pub flipped: bool,
 }
 
@@ -186,6 +190,7 @@ pub fn build_sample(frame: &FrameData, cfg: &SampleConfig, flip: bool) -> Result
         normal_valid: Vec::new(),
         footprint,
         freespace: frame.freespace.clone(),
+        ground_region: frame.ground_region.clone(),
         flipped: flip,
     };
     if flip {
@@ -196,7 +201,10 @@ pub fn build_sample(frame: &FrameData, cfg: &SampleConfig, flip: bool) -> Result
         if let Some(f) = sample.footprint.as_mut() {
             flip_rows(f, w);
         }
-        if let Some(g) = sample.freespace.as_mut() {
+        for g in [sample.freespace.as_mut(), sample.ground_region.as_mut()]
+            .into_iter()
+            .flatten()
+        {
             flip_rows(&mut g.data, g.width);
         }
     }
@@ -234,6 +242,7 @@ mod tests {
             }],
             footprint: Some(footprint),
             freespace: None,
+            ground_region: None,
         }
     }
 

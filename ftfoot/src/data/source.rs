@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use nalgebra::Vector3;
+
+use crate::data::preprocess::normals::{NormalConfig, NormalPoint};
 use crate::data::{FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample};
 
 /// Which layout a dataset root holds.
@@ -13,6 +16,19 @@ use crate::data::{FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisData
 pub enum DatasetLayout {
     Orfd,
     Rellis,
+}
+
+/// Where the ORFD footprint's template sits in height.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FootprintHeights {
+    /// The reference's: every template point forced to 1.25 m below the current LiDAR, a flat
+    /// ground plane. On hills the footprint then leaves the ground (over a crest, into the sky).
+    #[default]
+    Flat,
+    /// 1.25 m below each future LiDAR pose: the ground the platform actually stood on, as the
+    /// reference's RELLIS-3D footprint does.
+    Poses,
 }
 
 /// Where the data is and how it becomes samples.
@@ -33,6 +49,8 @@ pub struct DataConfig {
     pub skip_bad_frames: bool,
     /// Negate the horizontal normal component of flipped samples (the reference does not).
     pub negate_flipped_normals: bool,
+    /// ORFD: where the footprint template sits in height.
+    pub footprint_heights: FootprintHeights,
 }
 
 impl Default for DataConfig {
@@ -47,6 +65,7 @@ impl Default for DataConfig {
             max_frames: 0,
             skip_bad_frames: false,
             negate_flipped_normals: false,
+            footprint_heights: FootprintHeights::Flat,
         }
     }
 }
@@ -70,6 +89,13 @@ impl Source {
                 c.sample.negate_flipped_normals = cfg.negate_flipped_normals;
                 c.sample.flip_probability = if training { 0.5 } else { 0.0 };
                 c.max_frames = max;
+                if let (FootprintHeights::Poses, Some(f)) =
+                    (cfg.footprint_heights, c.footprint.as_mut())
+                {
+                    if let Some(z) = f.flatten_z.take() {
+                        f.centre[2] = z;
+                    }
+                }
                 let mut ds = OrfdDataset::open(&cfg.root, c)?;
                 if training {
                     ds.retain_frames_with_footprint()?;
@@ -99,6 +125,28 @@ impl Source {
             Source::Orfd(d) => d.root(),
             Source::Rellis(d) => d.root(),
         }
+    }
+
+    /// Metric camera-space normals of frame `index` (from its depth) and the up direction in
+    /// camera coordinates (x right, y down, z forward): the world's up axis through the
+    /// frame's pose, or the LiDAR's own up axis without one. `None` for RELLIS-3D, whose
+    /// evaluation has no freespace ground truth.
+    pub fn metric_normals_and_up(
+        &self,
+        index: usize,
+    ) -> crate::data::Result<Option<(Vec<NormalPoint>, Vector3<f64>)>> {
+        let Source::Orfd(ds) = self else {
+            return Ok(None);
+        };
+        let calib = ds.calibration(index)?;
+        let lidar_to_camera = calib.lidar_to_camera.fixed_view::<3, 3>(0, 0).into_owned();
+        // The world's z axis in LiDAR coordinates is the third row of the LiDAR's rotation.
+        let up_lidar = match ds.pose(index)? {
+            Some(pose) => Vector3::new(pose[(2, 0)], pose[(2, 1)], pose[(2, 2)]),
+            None => Vector3::z(),
+        };
+        let up = (lidar_to_camera * up_lidar).normalize();
+        Ok(Some((ds.normals_with(index, &NormalConfig::metric())?, up)))
     }
 
     /// Whether frames carry freespace ground truth (then validation measures IoU).

@@ -36,6 +36,19 @@ impl Confusion {
         }
     }
 
+    /// Adds the pixels of one frame where `region` holds.
+    pub fn add_where(&mut self, truth: &[bool], predicted: &[bool], region: &[bool]) {
+        assert_eq!(truth.len(), region.len(), "a region of another size");
+        let (t, p): (Vec<bool>, Vec<bool>) = truth
+            .iter()
+            .zip(predicted)
+            .zip(region)
+            .filter(|(_, &r)| r)
+            .map(|((&t, &p), _)| (t, p))
+            .unzip();
+        self.add(&t, &p);
+    }
+
     pub fn merge(&mut self, other: &Confusion) {
         self.true_pos += other.true_pos;
         self.false_pos += other.false_pos;
@@ -136,6 +149,21 @@ impl ThresholdSweep {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_region_leaves_the_other_pixels_out() {
+        let truth = [true, false, true, false];
+        let predicted = [true, true, false, false];
+        let mut c = Confusion::default();
+        c.add_where(&truth, &predicted, &[true, false, true, true]);
+        let expected = Confusion {
+            true_pos: 1,
+            false_pos: 0,
+            true_neg: 1,
+            false_neg: 1,
+        };
+        assert_eq!(c, expected);
+    }
 
     #[test]
     fn scores_follow_their_definitions() {

@@ -1,5 +1,7 @@
 //! Evaluation: freespace metrics from a confusion matrix, threshold sweeps, and baselines.
 
+pub mod figure;
+pub mod geometry;
 pub mod metrics;
 pub mod plot;
 pub mod predict;

@@ -1,7 +1,10 @@
 //! Evaluation of a model on a split with freespace ground truth, as the reference validates
 //! (softmax, bilinear upsampling with align_corners to the ground truth's size, P > threshold),
-//! with a threshold sweep and two baselines scored by the same confusion matrix:
-//! the footprint mask itself, and a geometry-only rule on the ground-truth normals.
+//! with a threshold sweep, scores over the ground alone (sky and void left out of both sides),
+//! two checks that the prediction reads the image (its per-pixel spread across frames, and how
+//! far an all-zero input moves it), and baselines scored by the same confusion matrices: the
+//! footprint mask itself, a geometry rule with the platform's slope limit, every pixel
+//! traversable, and the row-only oracle (a horizon line fitted on the split's own truth).
 
 use std::time::Instant;
 
@@ -10,9 +13,11 @@ use indicatif::ProgressBar;
 use layers::Module;
 use serde::Serialize;
 
-use crate::data::{FrameSource, Sample, Source};
+use crate::data::{FrameSource, Mask, Sample, Source};
 use crate::error::Result;
+use crate::eval::geometry::slope_plane;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
+use crate::eval::row_prior::RowPrior;
 use crate::model::FtFoot;
 
 #[derive(Clone, Debug)]
@@ -21,9 +26,11 @@ pub struct EvalConfig {
     pub threshold: f64,
     /// Steps of the threshold sweep over [0, 1].
     pub sweep_steps: usize,
-    /// Geometry baseline: traversable where the ground-truth normal's row component is at
-    /// least this (surfaces facing up rather than towards the camera).
-    pub geometry_min_up: f64,
+    /// Geometry baseline: traversable where the ground is at most this steep, degrees (the
+    /// platform's own limit; 25 is the Warthog's).
+    pub max_slope_deg: f64,
+    /// Score the baselines too (validation during training does without them).
+    pub baselines: bool,
 }
 
 impl Default for EvalConfig {
@@ -31,18 +38,63 @@ impl Default for EvalConfig {
         EvalConfig {
             threshold: 0.5,
             sweep_steps: 20,
-            geometry_min_up: 0.5,
+            max_slope_deg: 25.0,
+            baselines: true,
         }
     }
 }
 
+/// Confusion matrices over every pixel and over the ground only.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tally {
+    pub all: Confusion,
+    pub ground: Confusion,
+}
+
+impl Tally {
+    fn add(&mut self, truth: &[bool], predicted: &[bool], ground: &[bool]) {
+        self.all.add(truth, predicted);
+        self.ground.add_where(truth, predicted, ground);
+    }
+
+    pub fn scores(&self) -> Scores {
+        Scores {
+            all: self.all.scores(),
+            ground: self.ground.scores(),
+        }
+    }
+}
+
+/// Scores over every pixel (the reference's) and over the ground only.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Scores {
+    pub all: FreespaceScores,
+    pub ground: FreespaceScores,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Baselines {
-    pub footprint: FreespaceScores,
-    pub geometry: FreespaceScores,
+    pub footprint: Scores,
+    /// Traversable where the metric LiDAR normals are within the slope limit.
+    pub geometry: Scores,
     /// Every pixel called traversable: its IoU is the share of traversable pixels, the floor a
     /// model must clear to show it tells ground from obstacles.
-    pub all_traversable: FreespaceScores,
+    pub all_traversable: Scores,
+    /// P(traversable | row) fitted on this split's ground truth, thresholded: the best any
+    /// predictor that uses only a pixel's position can do.
+    pub row_oracle: Scores,
+}
+
+/// Whether the prediction depends on the input.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct InputDependence {
+    /// Mean over pixels of the standard deviation of P(traversable) across frames.
+    pub prediction_std: f64,
+    /// Mean over frames of the mean absolute difference between P(traversable) of the frame
+    /// and of an all-zero input.
+    pub zero_input_mean_abs_diff: f64,
+    /// The largest such difference at any pixel of any frame.
+    pub zero_input_max_abs_diff: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -50,8 +102,12 @@ pub struct EvalReport {
     pub frames: usize,
     pub confusion: Confusion,
     pub scores: FreespaceScores,
+    /// The model's scores over the ground only (sky and void excluded from both sides).
+    pub ground_scores: FreespaceScores,
     pub sweep: ThresholdSweep,
-    pub baselines: Baselines,
+    pub dependence: InputDependence,
+    /// `None` when [`EvalConfig::baselines`] is off.
+    pub baselines: Option<Baselines>,
     /// Median model forward time per frame, after one warm-up frame.
     pub median_forward_ms: f64,
 }
@@ -66,6 +122,52 @@ pub fn traversable_probability<T: Float>(
     Ok(up.data().iter().map(|v| v.to_f64() as f32).collect())
 }
 
+/// Running per-pixel moments of P(traversable), and its distance to the all-zero input's.
+#[derive(Default)]
+struct Spread {
+    sum: Vec<f64>,
+    sum_sq: Vec<f64>,
+    frames: usize,
+    zero_diff_sum: f64,
+    zero_diff_max: f64,
+}
+
+impl Spread {
+    fn add(&mut self, prob: &[f32], zero: &[f32]) {
+        if self.sum.is_empty() {
+            self.sum = vec![0.0; prob.len()];
+            self.sum_sq = vec![0.0; prob.len()];
+        }
+        if prob.len() != self.sum.len() || zero.len() != prob.len() {
+            return; // frames of another size: the spread is over the first size only
+        }
+        let mut diff = 0.0;
+        for (k, (&p, &z)) in prob.iter().zip(zero).enumerate() {
+            let p = p as f64;
+            self.sum[k] += p;
+            self.sum_sq[k] += p * p;
+            let d = (p - z as f64).abs();
+            diff += d;
+            self.zero_diff_max = self.zero_diff_max.max(d);
+        }
+        self.zero_diff_sum += diff / prob.len().max(1) as f64;
+        self.frames += 1;
+    }
+
+    fn result(&self) -> InputDependence {
+        let n = self.frames.max(1) as f64;
+        let stds = self.sum.iter().zip(&self.sum_sq).map(|(&s, &q)| {
+            let mean = s / n;
+            (q / n - mean * mean).max(0.0).sqrt()
+        });
+        InputDependence {
+            prediction_std: stds.sum::<f64>() / self.sum.len().max(1) as f64,
+            zero_input_mean_abs_diff: self.zero_diff_sum / n,
+            zero_input_max_abs_diff: self.zero_diff_max,
+        }
+    }
+}
+
 /// Scores `model` (in evaluation mode, no gradients) on every frame of `split` that has
 /// freespace ground truth.
 pub fn evaluate(
@@ -77,13 +179,12 @@ pub fn evaluate(
     model.eval();
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
-    let mut confusion = Confusion::default();
+    let mut model_tally = Tally::default();
     let mut sweep = ThresholdSweep::new(cfg.sweep_steps);
-    let (mut foot, mut geo, mut all) = (
-        Confusion::default(),
-        Confusion::default(),
-        Confusion::default(),
-    );
+    let (mut foot, mut geo, mut all) = (Tally::default(), Tally::default(), Tally::default());
+    let mut truths: Vec<(Mask, Vec<bool>)> = Vec::new();
+    let mut spread = Spread::default();
+    let mut zero: Option<Vec<f32>> = None;
     let mut times = Vec::new();
     let bar = if quiet {
         ProgressBar::hidden()
@@ -97,34 +198,40 @@ pub fn evaluate(
         let Some(truth) = sample.freespace.as_ref() else {
             continue;
         };
+        let size = (truth.height, truth.width);
         let truth_px: Vec<bool> = truth.data.iter().map(|&v| v > 0).collect();
+        let ground: Vec<bool> = match &sample.ground_region {
+            Some(g) if g.data.len() == truth_px.len() => g.data.iter().map(|&v| v > 0).collect(),
+            _ => vec![true; truth_px.len()],
+        };
         let rgbd = Tensor::from_vec(sample.rgbd.clone(), &[1, 4, sample.height, sample.width])?;
+        if zero.is_none() {
+            let blank = Tensor::zeros(&[1, 4, sample.height, sample.width]);
+            zero = Some(traversable_probability(
+                &model.forward(&tape, &blank)?.trav,
+                size,
+            )?);
+        }
         let t0 = Instant::now();
         let out = model.forward(&tape, &rgbd)?;
         times.push(t0.elapsed().as_secs_f64() * 1e3);
-        let prob = traversable_probability(&out.trav, (truth.height, truth.width))?;
+        let prob = traversable_probability(&out.trav, size)?;
+        spread.add(&prob, zero.as_deref().unwrap_or(&[]));
         let predicted: Vec<bool> = prob.iter().map(|&p| p as f64 > cfg.threshold).collect();
-        confusion.add(&truth_px, &predicted);
+        model_tally.add(&truth_px, &predicted, &ground);
         sweep.add(&truth_px, &prob);
-        foot.add(
-            &truth_px,
-            &nearest_up(
-                &footprint_plane(&sample),
-                &sample,
-                truth.height,
-                truth.width,
-            ),
-        );
-        geo.add(
-            &truth_px,
-            &nearest_up(
-                &geometry_plane(&sample, cfg.geometry_min_up),
-                &sample,
-                truth.height,
-                truth.width,
-            ),
-        );
-        all.add(&truth_px, &vec![true; truth_px.len()]);
+        if cfg.baselines {
+            let (h, w) = size;
+            let footprint = nearest_up(&footprint_plane(&sample), &sample, h, w);
+            foot.add(&truth_px, &footprint, &ground);
+            let slope = match split.metric_normals_and_up(i)? {
+                Some((normals, up)) => slope_plane(&normals, &up, cfg.max_slope_deg, h, w),
+                None => vec![false; h * w],
+            };
+            geo.add(&truth_px, &slope, &ground);
+            all.add(&truth_px, &vec![true; truth_px.len()], &ground);
+            truths.push((truth.clone(), ground));
+        }
         frames += 1;
     }
     bar.finish_and_clear();
@@ -133,18 +240,43 @@ pub fn evaluate(
         times.remove(0);
     }
     times.sort_by(|a, b| a.total_cmp(b));
-    Ok(EvalReport {
-        frames,
-        confusion,
-        scores: confusion.scores(),
-        sweep,
-        baselines: Baselines {
+    let baselines = if cfg.baselines {
+        Some(Baselines {
             footprint: foot.scores(),
             geometry: geo.scores(),
             all_traversable: all.scores(),
-        },
+            row_oracle: row_oracle(&truths)?.scores(),
+        })
+    } else {
+        None
+    };
+    Ok(EvalReport {
+        frames,
+        confusion: model_tally.all,
+        scores: model_tally.all.scores(),
+        ground_scores: model_tally.ground.scores(),
+        sweep,
+        dependence: spread.result(),
+        baselines,
         median_forward_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
     })
+}
+
+/// The row-only oracle fitted on `truths` and scored on them; an empty tally for no frames.
+fn row_oracle(truths: &[(Mask, Vec<bool>)]) -> Result<Tally> {
+    let mut tally = Tally::default();
+    if truths.is_empty() {
+        return Ok(tally);
+    }
+    let prior = RowPrior::fit(truths.iter().map(|(m, _)| (m.height, m.width, &m.data[..])))?;
+    for (mask, ground) in truths {
+        if mask.height != prior.height() {
+            continue;
+        }
+        let truth: Vec<bool> = mask.data.iter().map(|&v| v > 0).collect();
+        tally.add(&truth, &prior.predict(mask.width), ground);
+    }
+    Ok(tally)
 }
 
 fn footprint_plane(s: &Sample) -> Vec<bool> {
@@ -152,15 +284,6 @@ fn footprint_plane(s: &Sample) -> Vec<bool> {
         Some(f) => f.iter().map(|&v| v > 0).collect(),
         None => vec![false; s.height * s.width],
     }
-}
-
-/// Pixels whose ground-truth normal faces up: row component (pointing up = negative rows in
-/// image order, after the camera-facing orientation) of magnitude at least `min_up`.
-fn geometry_plane(s: &Sample, min_up: f64) -> Vec<bool> {
-    let n = s.height * s.width;
-    (0..n)
-        .map(|p| s.normal_valid[p] > 0 && (s.normals[p] as f64).abs() >= min_up)
-        .collect()
 }
 
 /// A (sample height x width) plane brought to the ground truth's size by nearest neighbour.

@@ -292,13 +292,23 @@ impl<'a> Trainer<'a> {
 
     /// Validation, the epoch's checkpoints (epoch, last, and best) and its log line.
     fn finish_epoch(&mut self, epoch: usize, sums: &EpochSums) -> Result<()> {
-        let value = match (&self.val_set, self.metric) {
+        // Validation IoU, with the ground-only IoU and the prediction's spread across frames
+        // beside it, so that a collapse to a positional prior shows while it happens.
+        let (value, validation) = match (&self.val_set, self.metric) {
             (Some(val), SelectionMetric::Iou) => {
-                evaluate(&self.model, val, &EvalConfig::default(), self.quiet)?
-                    .scores
-                    .iou
+                let cfg = EvalConfig {
+                    baselines: false,
+                    ..EvalConfig::default()
+                };
+                let report = evaluate(&self.model, val, &cfg, self.quiet)?;
+                let record = json!({
+                    "iou": report.scores.iou, "ground_iou": report.ground_scores.iou,
+                    "prediction_std": report.dependence.prediction_std,
+                    "zero_input_mean_abs_diff": report.dependence.zero_input_mean_abs_diff,
+                });
+                (report.scores.iou, Some(record))
             }
-            _ => sums.mean(sums.sum.total),
+            _ => (sums.mean(sums.sum.total), None),
         };
         let improved = self.metric.improves(value, self.best);
         if improved {
@@ -317,11 +327,18 @@ impl<'a> Trainer<'a> {
         self.log.write(&json!({
             "kind": "epoch", "epoch": epoch, "steps": sums.steps,
             "mean_loss": {"ss": mean(s.ss), "se": mean(s.se), "ce": mean(s.ce), "sn": mean(s.sn), "total": mean(s.total)},
-            "metric": self.metric, "value": value, "best": self.best,
+            "metric": self.metric, "value": value, "best": self.best, "validation": validation,
         }))?;
         if !self.quiet {
+            let extra = validation.map_or(String::new(), |v| {
+                format!(
+                    " (ground {:.4}, prediction std {:.4})",
+                    v["ground_iou"].as_f64().unwrap_or(f64::NAN),
+                    v["prediction_std"].as_f64().unwrap_or(f64::NAN)
+                )
+            });
             eprintln!(
-                "epoch {}: mean loss {:.4}, validation {} {value:.4}",
+                "epoch {}: mean loss {:.4}, validation {} {value:.4}{extra}",
                 epoch + 1,
                 mean(s.total),
                 self.metric

@@ -26,6 +26,7 @@ use crate::data::sample::{build_sample, FrameData, Sample, SampleConfig};
 use crate::formats::calib::orfd::read_orfd_calibration;
 use crate::formats::calib::Calibration;
 use crate::formats::depth_png::DepthImage;
+use crate::formats::freespace::{TRAVERSABLE, UNREACHABLE};
 use crate::formats::image::{image_size, read_gray, read_rgb};
 use crate::formats::poses::read_csv_poses;
 
@@ -287,33 +288,40 @@ impl OrfdDataset {
         Ok(DepthImage::read_png(&self.frame(index)?.depth)?)
     }
 
+    /// The frame's LiDAR pose (LiDAR to world), when its sequence has poses.
+    pub fn pose(&self, index: usize) -> Result<Option<Matrix4<f64>>> {
+        Ok(self
+            .frame(index)?
+            .pose
+            .map(|(group, line)| self.poses[group][line]))
+    }
+
+    /// Normals estimated from the frame's depth in `normals`' space, over the rows and
+    /// depths the reference uses.
+    pub fn normals_with(&self, index: usize, normals: &NormalConfig) -> Result<Vec<NormalPoint>> {
+        let depth = self.depth(index)?;
+        let calib = self.calibration(index)?;
+        let first_row = (self.cfg.normal_skip_top_fraction * depth.height as f64).ceil() as usize;
+        let mut pixels = Vec::new();
+        for row in first_row..depth.height {
+            for col in 0..depth.width {
+                let d = depth.at(row, col) as f64;
+                if d > 0.0 && d <= self.cfg.normal_max_depth_m {
+                    pixels.push(PixelDepth {
+                        row: row as f64,
+                        col: col as f64,
+                        depth: d,
+                    });
+                }
+            }
+        }
+        Ok(estimate_normals(&pixels, &calib.intrinsics, normals))
+    }
+
     /// Normals from the sparse depth (reference `orfd_surface_normal_from_depth`); cached.
     pub fn normals(&self, index: usize) -> Result<Vec<NormalPoint>> {
         let frame = self.frame(index)?;
-        let compute = || -> Result<Vec<NormalPoint>> {
-            let depth = self.depth(index)?;
-            let calib = self.calibration(index)?;
-            let first_row =
-                (self.cfg.normal_skip_top_fraction * depth.height as f64).ceil() as usize;
-            let mut pixels = Vec::new();
-            for row in first_row..depth.height {
-                for col in 0..depth.width {
-                    let d = depth.at(row, col) as f64;
-                    if d > 0.0 && d <= self.cfg.normal_max_depth_m {
-                        pixels.push(PixelDepth {
-                            row: row as f64,
-                            col: col as f64,
-                            depth: d,
-                        });
-                    }
-                }
-            }
-            Ok(estimate_normals(
-                &pixels,
-                &calib.intrinsics,
-                &self.cfg.normals,
-            ))
-        };
+        let compute = || self.normals_with(index, &self.cfg.normals);
         let key = CacheKey {
             kind: "surface_normal",
             settings: format!(
@@ -366,11 +374,20 @@ impl OrfdDataset {
 
     /// The freespace ground truth, 1 where the PNG is exactly 255 (the reference's rule).
     pub fn freespace(&self, index: usize) -> Result<Option<Mask>> {
+        Ok(self.ground_truth(index)?.map(|(free, _)| free))
+    }
+
+    /// The freespace ground truth and its ground region: 1 wherever the PNG is not
+    /// [`UNREACHABLE`] (the procedural world's value for sky and rays that leave the map).
+    pub fn ground_truth(&self, index: usize) -> Result<Option<(Mask, Mask)>> {
         let Some(path) = &self.frame(index)?.ground_truth else {
             return Ok(None);
         };
         let gray = read_gray(path)?;
-        Ok(Some(Mask::from_image(&gray, |v| v == 255)))
+        Ok(Some((
+            Mask::from_image(&gray, |v| v == TRAVERSABLE),
+            Mask::from_image(&gray, |v| v != UNREACHABLE),
+        )))
     }
 
     /// Keeps only frames with a non-empty footprint, as the reference's training and
@@ -392,13 +409,15 @@ impl OrfdDataset {
     /// All preprocessing of a frame at full resolution.
     pub fn frame_data(&self, index: usize) -> Result<FrameData> {
         let frame = self.frame(index)?;
+        let truth = self.ground_truth(index)?;
         Ok(FrameData {
             name: frame.timestamp.clone(),
             rgb: read_rgb(&frame.image)?,
             depth: self.depth(index)?,
             normals: self.normals(index)?,
             footprint: self.footprint(index)?,
-            freespace: self.freespace(index)?,
+            freespace: truth.as_ref().map(|t| t.0.clone()),
+            ground_region: truth.map(|t| t.1),
         })
     }
 }

@@ -405,6 +405,7 @@ impl RellisDataset {
             normals: self.normals(index)?,
             footprint: self.footprint(index)?,
             freespace: None,
+            ground_region: None,
         })
     }
 }

@@ -169,10 +169,21 @@ impl<'a> Planner<'a> {
         y.min(self.ny - 1) * self.nx + x.min(self.nx - 1)
     }
 
+    /// Whether node `n` lies on a trail.
+    fn on_trail(&self, n: usize) -> bool {
+        let k = Self::fine(self.trav, self.stride, self.nx, n);
+        self.world.classes[k] == Class::Dirt as u8
+    }
+
+    /// A free node near the map centre with room around it, on a trail if one is found.
     fn pick_start(&self, rng: &mut ChaCha8Rng) -> Option<usize> {
-        (0..2000)
-            .map(|_| self.random_node(rng, 0.35, 0.65))
-            .find(|&n| self.free[n] && self.open_area(n) > 2000)
+        let candidates: Vec<usize> = (0..4000)
+            .map(|_| self.random_node(rng, 0.3, 0.7))
+            .filter(|&n| self.free[n])
+            .collect();
+        let roomy = |n: &&usize| self.open_area(**n) > 2000;
+        let on_trail = candidates.iter().filter(|n| self.on_trail(**n)).find(roomy);
+        on_trail.or_else(|| candidates.iter().find(roomy)).copied()
     }
 
     /// How many free nodes a bounded flood fill reaches from `n` (0 if blocked).
@@ -188,15 +199,20 @@ impl<'a> Planner<'a> {
         seen.len()
     }
 
+    /// A free node 20-60 m away, on a trail when one is found: routes mostly follow the
+    /// trails (and the obstacles lining them) and cross open ground between them.
     fn pick_goal(&self, from: usize, rng: &mut ChaCha8Rng) -> Option<usize> {
         let p = self.position(from);
-        (0..200)
-            .map(|_| self.random_node(rng, 0.2, 0.8))
-            .find(|&n| {
+        let candidates: Vec<usize> = (0..400)
+            .map(|_| self.random_node(rng, 0.15, 0.85))
+            .filter(|&n| {
                 let q = self.position(n);
                 let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
                 self.free[n] && (20.0..60.0).contains(&d)
             })
+            .collect();
+        let on_trail = candidates.iter().find(|n| self.on_trail(**n));
+        on_trail.or(candidates.first()).copied()
     }
 
     fn neighbours(&self, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
@@ -224,7 +240,9 @@ impl<'a> Planner<'a> {
         let class = Class::from_id(self.world.classes[k]);
         let surface = match class {
             Some(Class::Dirt) => 1.0,
-            Some(Class::Grass) => 1.5,
+            Some(Class::Grass) => 2.0,
+            // Passable but avoided: ground the platform (almost) never drives on.
+            Some(Class::Gravel) => 4.0,
             _ => 2.0,
         };
         surface + 2.0 * self.trav.cost[k] + 1.0 / (0.5 + self.clearance[k] - self.margin)

@@ -49,7 +49,7 @@ impl PlatformKind {
                 max_step: 0.20,
                 ground_clearance: 0.25,
                 speed: 1.5,
-                crosses: vec![Dirt, Grass, Puddle, Mud, Reeds],
+                crosses: vec![Dirt, Grass, Gravel, Puddle, Mud, Reeds],
             },
             PlatformKind::Atv => Platform {
                 kind: self,
@@ -59,7 +59,7 @@ impl PlatformKind {
                 max_step: 0.25,
                 ground_clearance: 0.28,
                 speed: 2.0,
-                crosses: vec![Dirt, Grass, Puddle, Rubble, Reeds],
+                crosses: vec![Dirt, Grass, Gravel, Puddle, Rubble, Reeds],
             },
             PlatformKind::Small => Platform {
                 kind: self,
@@ -69,7 +69,7 @@ impl PlatformKind {
                 max_step: 0.07,
                 ground_clearance: 0.065,
                 speed: 1.0,
-                crosses: vec![Dirt, Grass],
+                crosses: vec![Dirt, Grass, Gravel],
             },
         }
     }

@@ -122,7 +122,9 @@ impl LidarConfig {
         if hit.class.penetrable() && hit.tree_part.is_none() && through {
             hit = world.cast(origin, d, hit.t, self.max_range, Layer::Ground)?;
         }
-        if hit.class == Class::Puddle && unit(hash2(key, 2, 0)) < self.water_dropout {
+        if matches!(hit.class, Class::Puddle | Class::Water)
+            && unit(hash2(key, 2, 0)) < self.water_dropout
+        {
             return None;
         }
         if hit.t < self.min_range {

@@ -1,6 +1,7 @@
 //! Camera rendering by ray casting: shaded RGB, dense depth, per-pixel class, exact surface
 //! normal and the world vertex each pixel sees (for per-platform traversability images).
 
+use crate::formats::freespace;
 use crate::world::driving::traversability::Traversability;
 use crate::world::sensors::camera::CameraConfig;
 use crate::world::sensors::conditions::Conditions;
@@ -44,11 +45,11 @@ impl FrameRender {
             .zip(&self.class)
             .map(|(&v, &c)| {
                 if c == Class::Sky as u8 || c == Class::Void as u8 {
-                    128
+                    freespace::UNREACHABLE
                 } else if v != NO_VERTEX && trav.passable[v as usize] == 1 {
-                    255
+                    freespace::TRAVERSABLE
                 } else {
-                    0
+                    freespace::BLOCKED
                 }
             })
             .collect()

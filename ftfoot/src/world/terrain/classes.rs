@@ -16,8 +16,12 @@ pub enum Class {
     Grass = 3,
     /// Tree trunk and canopy (RELLIS tree).
     Tree = 4,
+    /// Deep water: a pond no platform can ford (RELLIS water).
+    Water = 6,
     /// Sky (RELLIS sky).
     Sky = 7,
+    /// Fallen log: a solid trunk lying on the ground (RELLIS log).
+    Log = 15,
     /// Bush (RELLIS bush).
     Bush = 19,
     /// Shallow puddle: flat, reflective water (RELLIS puddle).
@@ -30,21 +34,26 @@ pub enum Class {
     Reeds = 35,
     /// Rock: a solid obstacle. Not in RELLIS.
     Rock = 36,
+    /// Fine gravel: flat, light and speckled, passable for every platform. Not in RELLIS.
+    Gravel = 37,
 }
 
 /// Every class, in id order.
-pub const ALL_CLASSES: [Class; 11] = [
+pub const ALL_CLASSES: [Class; 14] = [
     Class::Void,
     Class::Dirt,
     Class::Grass,
     Class::Tree,
+    Class::Water,
     Class::Sky,
+    Class::Log,
     Class::Bush,
     Class::Puddle,
     Class::Mud,
     Class::Rubble,
     Class::Reeds,
     Class::Rock,
+    Class::Gravel,
 ];
 
 /// How a class looks to the camera and the LiDAR.
@@ -75,6 +84,8 @@ impl Class {
             Class::Dirt => "dirt",
             Class::Grass => "grass",
             Class::Tree => "tree",
+            Class::Water => "water",
+            Class::Log => "log",
             Class::Sky => "sky",
             Class::Bush => "bush",
             Class::Puddle => "puddle",
@@ -82,6 +93,7 @@ impl Class {
             Class::Rubble => "rubble",
             Class::Reeds => "reeds",
             Class::Rock => "rock",
+            Class::Gravel => "gravel",
         }
     }
 
@@ -92,6 +104,8 @@ impl Class {
             Class::Dirt => [108, 64, 20],
             Class::Grass => [0, 102, 0],
             Class::Tree => [0, 255, 0],
+            Class::Water => [0, 128, 255],
+            Class::Log => [102, 0, 0],
             Class::Sky => [0, 0, 255],
             Class::Bush => [255, 153, 204],
             Class::Puddle => [134, 255, 239],
@@ -99,6 +113,7 @@ impl Class {
             Class::Rubble => [110, 22, 138],
             Class::Reeds => [200, 200, 60],
             Class::Rock => [140, 140, 140],
+            Class::Gravel => [200, 190, 160],
         }
     }
 
@@ -117,6 +132,9 @@ impl Class {
             Class::Grass => a([0.13, 0.30, 0.07], 0.45, 0.03, 1.0, 0.45),
             Class::Tree => a([0.10, 0.22, 0.06], 0.55, 0.15, 1.0, 0.40),
             Class::Bush => a([0.17, 0.24, 0.08], 0.55, 0.08, 1.0, 0.40),
+            Class::Log => a([0.20, 0.14, 0.09], 0.50, 0.06, 1.0, 0.35),
+            Class::Water => a([0.03, 0.06, 0.08], 0.03, 0.8, 0.03, 0.02),
+            Class::Gravel => a([0.55, 0.52, 0.46], 0.55, 0.02, 1.0, 0.60),
             Class::Puddle => a([0.10, 0.11, 0.10], 0.05, 0.5, 0.05, 0.05),
             Class::Mud => a([0.16, 0.11, 0.07], 0.15, 0.10, 0.35, 0.15),
             Class::Rubble => a([0.42, 0.40, 0.37], 0.70, 0.06, 1.0, 0.55),
@@ -137,6 +155,8 @@ impl Class {
             Class::Reeds => 1.3,
             Class::Bush => 1.0,
             Class::Rock => 0.6,
+            Class::Log => 0.5,
+            Class::Gravel => 0.02,
             Class::Tree => 8.0,
             Class::Rubble => 0.12,
             Class::Grass => 0.05,
@@ -155,6 +175,7 @@ mod tests {
             assert_eq!(Class::from_id(c as u8), Some(c));
         }
         assert_eq!(Class::from_id(2), None);
+        assert_eq!(Class::Log as u8, 15);
         let mut names: Vec<_> = ALL_CLASSES.iter().map(|c| c.name()).collect();
         names.dedup();
         assert_eq!(names.len(), ALL_CLASSES.len());

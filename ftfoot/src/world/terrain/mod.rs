@@ -1,4 +1,4 @@
-//! Terrain: noise, height fields and their ray casting, grid filters, the semantic classes, their placement, trees, and the scene that holds them.
+//! Terrain: noise, height fields and their ray casting, grid filters, the semantic classes, their placement, trails, obstacles, trees, and the scene that holds them.
 
 pub mod classes;
 pub mod grid_filter;
@@ -6,6 +6,9 @@ pub mod heightfield;
 pub mod heightfield_ray;
 pub mod hills;
 pub mod noise;
+pub mod obstacles;
 pub mod placement;
 pub mod scene;
+pub mod trails;
 pub mod trees;
+pub mod vertex_grid;

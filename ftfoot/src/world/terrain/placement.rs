@@ -5,7 +5,10 @@
 use crate::world::terrain::classes::Class;
 use crate::world::terrain::grid_filter::box_mean;
 use crate::world::terrain::noise::{hash2, smoothstep, unit, Noise2};
+use crate::world::terrain::obstacles::{line_trails, scatter_open_ground, Fields};
+use crate::world::terrain::trails::{draw_trails, Trails};
 use crate::world::terrain::trees::Tree;
+use crate::world::terrain::vertex_grid::VertexGrid;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -16,7 +19,7 @@ const REEDS: u64 = 23;
 const FOREST: u64 = 24;
 const STONES: u64 = 25;
 const REED_HEIGHT: u64 = 26;
-const LUMPS: u64 = 27;
+const GRAVEL: u64 = 29;
 
 /// The classes and both height fields on one vertex grid.
 pub struct Layout {
@@ -30,43 +33,12 @@ pub struct Layout {
     pub trees: Vec<Tree>,
 }
 
-struct Grid {
-    nx: usize,
-    ny: usize,
-    cell: f32,
-}
-
-impl Grid {
-    fn pos(&self, k: usize) -> (f32, f32) {
-        (
-            (k % self.nx) as f32 * self.cell,
-            (k / self.nx) as f32 * self.cell,
-        )
-    }
-    /// Vertex indices within `radius` metres of (x, y), with their distance.
-    fn disc(&self, x: f32, y: f32, radius: f32, mut f: impl FnMut(usize, f32)) {
-        let r = (radius / self.cell).ceil() as i64;
-        let (ci, cj) = (
-            (x / self.cell).round() as i64,
-            (y / self.cell).round() as i64,
-        );
-        for j in (cj - r).max(0)..=(cj + r).min(self.ny as i64 - 1) {
-            for i in (ci - r).max(0)..=(ci + r).min(self.nx as i64 - 1) {
-                let (dx, dy) = (i as f32 * self.cell - x, j as f32 * self.cell - y);
-                let d = (dx * dx + dy * dy).sqrt();
-                if d <= radius {
-                    f(j as usize * self.nx + i as usize, d);
-                }
-            }
-        }
-    }
-}
-
 /// Lay out classes, rocks, bushes and trees on `terrain` (vertex heights of an nx × ny grid).
 pub fn place(seed: u64, terrain: Vec<f32>, nx: usize, ny: usize, cell: f32) -> Layout {
-    let grid = Grid { nx, ny, cell };
+    let grid = VertexGrid { nx, ny, cell };
     let mut rng = ChaCha8Rng::seed_from_u64(hash2(seed, 0x91ACE, 0));
-    let trail = trail_mask(&grid, &mut rng);
+    let trails = draw_trails(&grid, &mut rng);
+    let trail = &trails.mask;
     let blur_r = (4.0 / cell) as usize;
     let smooth = box_mean(&terrain, nx, ny, blur_r);
     let mut ground = terrain;
@@ -90,14 +62,20 @@ pub fn place(seed: u64, terrain: Vec<f32>, nx: usize, ny: usize, cell: f32) -> L
             *c = class as u8;
         });
 
+    let mut fields = Fields {
+        ground: &mut ground,
+        surface: &mut surface,
+        classes: &mut classes,
+    };
+    line_trails(seed, &grid, &trails, &mut fields, &mut rng);
+    scatter_open_ground(seed, &grid, &trails, &mut fields, &mut rng);
     let mut layout = Layout {
         ground,
         surface,
         classes,
         trees: Vec::new(),
     };
-    scatter_rocks_and_bushes(seed, &grid, &trail, &mut layout, &mut rng);
-    scatter_trees(seed, &grid, &trail, &mut layout, &mut rng);
+    scatter_trees(seed, &grid, &trails, &mut layout, &mut rng);
     layout
 }
 
@@ -105,8 +83,10 @@ pub fn place(seed: u64, terrain: Vec<f32>, nx: usize, ny: usize, cell: f32) -> L
 struct Cover {
     trail: f32,
     water: f32,
+    deep: f32,
     mud: f32,
     rubble: f32,
+    gravel: f32,
     reeds: f32,
 }
 
@@ -116,12 +96,15 @@ impl Cover {
         let p = Noise2::new(seed, PUDDLES).fbm(x, y, 14.0, 3, 0.5) + 0.8 * wet + 0.15 * trail;
         let rubble = Noise2::new(seed, RUBBLE).fbm(x, y, 16.0, 3, 0.5);
         let reeds = Noise2::new(seed, REEDS).fbm(x, y, 20.0, 3, 0.5) + 0.5 * wet;
+        let gravel = Noise2::new(seed, GRAVEL).fbm(x, y, 18.0, 3, 0.5);
         let off_trail = 1.0 - smoothstep(0.2, 0.6, trail);
         Cover {
             trail,
             water: smoothstep(0.42, 0.50, p),
+            deep: smoothstep(0.54, 0.60, p) * off_trail,
             mud: smoothstep(0.30, 0.36, p),
             rubble: smoothstep(0.40, 0.46, rubble) * off_trail,
+            gravel: smoothstep(0.36, 0.40, gravel) * off_trail,
             reeds: smoothstep(0.38, 0.50, reeds) * off_trail,
         }
     }
@@ -132,7 +115,10 @@ impl Cover {
         if self.water > 0.0 {
             // Water lies flat at the local mean level; its bed is carved below it.
             let water_level = smooth - 0.02;
-            let bed = level.min(water_level) - 0.25 * self.water;
+            let bed = level.min(water_level) - 0.25 * self.water - 0.6 * self.deep;
+            if self.deep >= 0.5 {
+                return (bed, water_level.max(bed), Class::Water);
+            }
             if self.water >= 0.5 {
                 return (bed, water_level.max(bed), Class::Puddle);
             }
@@ -155,6 +141,12 @@ impl Cover {
             }
             return (g, g, Class::Grass);
         }
+        if self.gravel >= 0.5 {
+            // Fine gravel: flat to a couple of centimetres.
+            let stones = Noise2::new(seed, STONES).at(x / 0.06, y / 0.06).abs();
+            let g = level + 0.015 * stones;
+            return (g, g, Class::Gravel);
+        }
         if self.reeds > 0.0 {
             let tall = 0.8 + 0.4 * Noise2::new(seed, REED_HEIGHT).fbm(x, y, 3.0, 2, 0.5);
             let s = level + 1.3 * tall * smoothstep(0.5, 0.8, self.reeds);
@@ -169,112 +161,59 @@ impl Cover {
     }
 }
 
-/// Winding dirt trails as a soft mask (1 on the trail, 0 off it).
-fn trail_mask(grid: &Grid, rng: &mut ChaCha8Rng) -> Vec<f32> {
-    let mut mask = vec![0.0f32; grid.nx * grid.ny];
-    let (sx, sy) = (
-        (grid.nx - 1) as f32 * grid.cell,
-        (grid.ny - 1) as f32 * grid.cell,
-    );
-    let trails = 3 + (sx * sy / 20000.0) as usize;
-    for _ in 0..trails {
-        // Start somewhere inside and wander with a slowly varying heading.
-        let (mut x, mut y) = (rng.gen_range(0.1..0.9) * sx, rng.gen_range(0.1..0.9) * sy);
-        let mut heading: f32 = rng.gen_range(0.0..std::f32::consts::TAU);
-        let mut turn = 0.0f32;
-        let half_width = rng.gen_range(1.0..1.6);
-        for _ in 0..(1.5 * sx.max(sy)) as usize {
-            turn = 0.9 * turn + rng.gen_range(-0.03..0.03);
-            heading += turn;
-            x += heading.cos();
-            y += heading.sin();
-            if x < 0.0 || y < 0.0 || x > sx || y > sy {
-                break;
-            }
-            grid.disc(x, y, half_width + 0.5, |k, d| {
-                let m = 1.0 - smoothstep(half_width - 0.3, half_width + 0.5, d);
-                mask[k] = mask[k].max(m);
-            });
-        }
-    }
-    mask
-}
-
-/// Rocks (solid, varied size, more in rubble) and bushes, added to both height fields.
-fn scatter_rocks_and_bushes(
+/// Trees, clustered in forest patches, scattered sparsely elsewhere, and some beside the
+/// trails (crowns high enough to leave the trail open beneath them).
+fn scatter_trees(
     seed: u64,
-    grid: &Grid,
-    trail: &[f32],
+    grid: &VertexGrid,
+    trails: &Trails,
     layout: &mut Layout,
     rng: &mut ChaCha8Rng,
 ) {
-    let area = (grid.nx as f32 * grid.cell) * (grid.ny as f32 * grid.cell);
-    let lumps = Noise2::new(seed, LUMPS);
-    for n in 0..(area * 0.012) as usize {
-        let is_rock = n % 3 != 0;
-        let x = rng.gen_range(0.0..(grid.nx - 1) as f32 * grid.cell);
-        let y = rng.gen_range(0.0..(grid.ny - 1) as f32 * grid.cell);
-        let k = (y / grid.cell).round() as usize * grid.nx + (x / grid.cell).round() as usize;
-        let class = Class::from_id(layout.classes[k]).unwrap_or(Class::Grass);
-        let near_rubble = class == Class::Rubble;
-        if trail[k] > 0.1 || matches!(class, Class::Puddle | Class::Mud) {
-            continue;
-        }
-        if is_rock && !near_rubble && rng.gen::<f32>() < 0.5 {
-            continue;
-        }
-        // Log-uniform sizes: many small, a few large.
-        let (radius, height, class) = if is_rock {
-            let r = 0.15 * (8.0f32).powf(rng.gen::<f32>());
-            (r, r * rng.gen_range(0.5..0.9), Class::Rock)
-        } else {
-            let r = rng.gen_range(0.5..1.4);
-            (r, r * rng.gen_range(0.7..1.1), Class::Bush)
-        };
-        let base = layout.ground[k] - 0.1 * height;
-        grid.disc(x, y, radius * 1.3, |v, d| {
-            let (vx, vy) = grid.pos(v);
-            // Lumpy outline: the radius varies with direction and position.
-            let wobble = 1.0 + 0.25 * lumps.at(vx * 2.0 + n as f32, vy * 2.0);
-            let q = d / (radius * wobble);
-            if q >= 1.0 {
-                return;
-            }
-            let h = base + height * (1.0 - q * q).sqrt();
-            if h > layout.ground[v] + 0.02 {
-                layout.ground[v] = h;
-                layout.surface[v] = layout.surface[v].max(h);
-                layout.classes[v] = class as u8;
-            }
-        });
-    }
-}
-
-/// Trees, clustered in forest patches, scattered sparsely elsewhere.
-fn scatter_trees(seed: u64, grid: &Grid, trail: &[f32], layout: &mut Layout, rng: &mut ChaCha8Rng) {
     let forest = Noise2::new(seed, FOREST);
-    let area = (grid.nx as f32 * grid.cell) * (grid.ny as f32 * grid.cell);
-    for n in 0..(area * 0.03) as usize {
-        let x = rng.gen_range(0.0..(grid.nx - 1) as f32 * grid.cell);
-        let y = rng.gen_range(0.0..(grid.ny - 1) as f32 * grid.cell);
+    let (sx, sy) = grid.size();
+    let mut sites = Vec::new();
+    for n in 0..(sx * sy * 0.03) as usize {
+        let (x, y) = (rng.gen_range(0.0..sx), rng.gen_range(0.0..sy));
         let density = smoothstep(0.05, 0.35, forest.fbm(x, y, 45.0, 2, 0.5));
-        let keep = 0.01 + 0.35 * density;
-        if unit(hash2(seed, n as i64, 0x7EE)) > keep {
-            continue;
+        if unit(hash2(seed, n as i64, 0x7EE)) <= 0.01 + 0.35 * density {
+            sites.push((x, y, 0.0));
         }
-        let k = (y / grid.cell).round() as usize * grid.nx + (x / grid.cell).round() as usize;
+    }
+    for point in trails.lines.iter().flatten().step_by(5) {
+        if rng.gen::<f32>() < 0.2 {
+            let side = if rng.gen::<bool>() { 1.0 } else { -1.0 };
+            let offset = side * (point.half_width + rng.gen_range(1.2..4.0));
+            let (x, y) = (
+                point.x - point.heading.sin() * offset,
+                point.y + point.heading.cos() * offset,
+            );
+            if x > 0.0 && y > 0.0 && x < sx && y < sy {
+                sites.push((x, y, 2.5));
+            }
+        }
+    }
+    for (x, y, min_crown_bottom) in sites {
+        let k = grid.nearest(x, y);
         let class = Class::from_id(layout.classes[k]).unwrap_or(Class::Grass);
-        if trail[k] > 0.05 || matches!(class, Class::Puddle | Class::Mud | Class::Reeds) {
+        let wet = matches!(
+            class,
+            Class::Puddle | Class::Mud | Class::Reeds | Class::Water
+        );
+        if trails.mask[k] > 0.05 || wet {
             continue;
         }
+        let crown_half_height = rng.gen_range(1.5..3.0);
         let tree = Tree {
             x,
             y,
             base_z: layout.ground[k],
             trunk_radius: rng.gen_range(0.12..0.35),
-            crown_height: rng.gen_range(3.5..7.0),
+            crown_height: rng
+                .gen_range(3.5f32..7.0)
+                .max(min_crown_bottom + crown_half_height),
             crown_radius: rng.gen_range(1.5..3.5),
-            crown_half_height: rng.gen_range(1.5..3.0),
+            crown_half_height,
         };
         grid.disc(x, y, tree.trunk_radius, |v, _| {
             layout.classes[v] = Class::Tree as u8;

@@ -5,7 +5,7 @@
 //! world/generate.json                   the configuration that produced the data
 //! world/summary.json                    class fractions, passable fractions, route length
 //! world/traversability/<platform>/<stem>.png  L8 per pixel: 255 traversable, 0 not, 128 sky/void
-//! world/class/<stem>.png                L8 class id per pixel (RELLIS ids; 35 reeds, 36 rock)
+//! world/class/<stem>.png                L8 class id per pixel (RELLIS ids; 35 reeds, 36 rock, 37 gravel)
 //! world/normal/<stem>.png               RGB8 camera-frame unit normal, (n + 1) / 2 · 255;
 //!                                       0,0,0 where nothing was hit
 //! world/depth/<stem>.png                uint16 camera depth, metres x 256 (RELLIS layout only;

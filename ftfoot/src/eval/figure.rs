@@ -1,0 +1,103 @@
+//! A figure of a few frames of a split, one row per frame, four panels per row: the RGB input,
+//! the footprint (red over the RGB), the model's P(traversable) (black 0 to white 1) and the
+//! ground truth (white traversable, black not, grey sky and void). Panels are separated by
+//! white gaps; the columns are named where the figure is shown.
+
+use std::path::Path;
+
+use autograd::{Tape, Tensor};
+use image::{Rgb, RgbImage};
+use layers::Module;
+
+use crate::data::{FrameSource, Sample};
+use crate::error::{Error, Result};
+use crate::eval::run::traversable_probability;
+use crate::model::FtFoot;
+
+const GAP: u32 = 4;
+
+/// Writes the figure of `count` frames spread evenly over `split` to `path`; returns the names
+/// of the frames shown, top to bottom.
+pub fn frames_figure(
+    model: &FtFoot<f32>,
+    split: &dyn FrameSource,
+    count: usize,
+    path: &Path,
+) -> Result<Vec<String>> {
+    let n = split.len();
+    let picks: Vec<usize> = (0..count.min(n))
+        .map(|k| (2 * k + 1) * n / (2 * count))
+        .collect();
+    model.eval();
+    let tape = Tape::<f32>::new();
+    let _no_grad = tape.no_grad();
+    let mut rows = Vec::new();
+    for &i in &picks {
+        let s = split.load_sample(i, false, 0)?;
+        let rgbd = Tensor::from_vec(s.rgbd.clone(), &[1, 4, s.height, s.width])?;
+        let p = traversable_probability(&model.forward(&tape, &rgbd)?.trav, (s.height, s.width))?;
+        rows.push((s, p));
+    }
+    model.train();
+    let Some((first, _)) = rows.first() else {
+        return Ok(Vec::new());
+    };
+    let (w, h) = (first.width as u32, first.height as u32);
+    let mut fig = RgbImage::from_pixel(
+        4 * w + 3 * GAP,
+        rows.len() as u32 * (h + GAP) - GAP,
+        Rgb([255, 255, 255]),
+    );
+    for (r, (s, p)) in rows.iter().enumerate() {
+        if (s.width as u32, s.height as u32) != (w, h) {
+            continue;
+        }
+        let y0 = r as u32 * (h + GAP);
+        for x in 0..w {
+            for y in 0..h {
+                let i = (y * w + x) as usize;
+                let rgb = pixel_rgb(s, i);
+                let foot = s.footprint.as_ref().is_some_and(|f| f[i] > 0);
+                let panels = [
+                    rgb,
+                    if foot {
+                        [230, 30, 30]
+                    } else {
+                        rgb.map(|c| c / 2)
+                    },
+                    [(p[i].clamp(0.0, 1.0) * 255.0) as u8; 3],
+                    truth_colour(s, i),
+                ];
+                for (k, colour) in panels.into_iter().enumerate() {
+                    fig.put_pixel(k as u32 * (w + GAP) + x, y0 + y, Rgb(colour));
+                }
+            }
+        }
+    }
+    fig.save(path).map_err(|source| Error::Image {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(rows.into_iter().map(|(s, _)| s.name).collect())
+}
+
+fn pixel_rgb(s: &Sample, i: usize) -> [u8; 3] {
+    let plane = s.height * s.width;
+    [0, 1, 2].map(|c| (s.rgbd[c * plane + i] * 256.0).clamp(0.0, 255.0) as u8)
+}
+
+/// Ground truth at sample pixel `i` (nearest pixel of the full-size truth).
+fn truth_colour(s: &Sample, i: usize) -> [u8; 3] {
+    let Some(t) = &s.freespace else {
+        return [255, 0, 255];
+    };
+    let (r, c) = (i / s.width, i % s.width);
+    let (tr, tc) = (r * t.height / s.height, c * t.width / s.width);
+    let k = tr * t.width + tc;
+    let ground = s.ground_region.as_ref().is_none_or(|g| g.data[k] > 0);
+    match (ground, t.data[k] > 0) {
+        (false, _) => [128, 128, 128],
+        (true, true) => [255, 255, 255],
+        (true, false) => [0, 0, 0],
+    }
+}
