@@ -16,12 +16,12 @@ cargo build --profile "$profile" -p ftfoot --bin ftfoot
 dir=$([ "$profile" = release ] && echo release || echo debug)
 ftfoot="target/$dir/ftfoot"
 
-# split seed frames
+# split seed frames; every third 10 Hz pose is a frame, so 400 frames cover 180 m of driving
 for spec in "training 1 $frames" "validation 2 $((frames / 3))" "testing 3 $frames"; do
   read -r split seed count <<<"$spec"
   if [ ! -d "$out/world/Final_Dataset/$split" ]; then
     $ftfoot generate --seed "$seed" --layout orfd --platform warthog --frames "$count" \
-      --width 320 --height 180 --split "$split" --out "$out/world"
+      --frame-every 3 --width 320 --height 180 --split "$split" --out "$out/world"
   fi
 done
 # The world is hilly: footprints sit 1.25 m below each future pose (the ground actually driven),

@@ -76,9 +76,12 @@ struct GenerateArgs {
     /// Platform that drives the route.
     #[arg(long, value_enum, default_value = "warthog")]
     platform: PlatformArg,
-    /// Number of frames at 10 Hz.
+    /// Number of frames.
     #[arg(long, default_value_t = 500)]
     frames: usize,
+    /// Keep every k-th pose of the 10 Hz drive as a frame (k times the route per frame).
+    #[arg(long, default_value_t = 1)]
+    frame_every: usize,
     /// Output layout.
     #[arg(long, value_enum, default_value = "rellis")]
     layout: LayoutArg,
@@ -127,6 +130,7 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
     let mut cfg = GenerateConfig {
         seed: a.seed,
         frames: a.frames,
+        frame_every: a.frame_every,
         fog: a.fog,
         platform: match a.platform {
             PlatformArg::Warthog => PlatformKind::Warthog,

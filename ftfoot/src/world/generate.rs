@@ -37,8 +37,12 @@ pub struct GenerateConfig {
     pub seed: u64,
     /// The platform that drives (its ground truth is the ORFD `gt_image`).
     pub platform: PlatformKind,
-    /// Number of frames (10 Hz).
+    /// Number of frames written.
     pub frames: usize,
+    /// Keep every k-th pose of the 10 Hz drive as a frame (1 = all): the same number of
+    /// frames then covers k times the route. Time stamps still step by 100 ms per frame.
+    #[serde(default = "one")]
+    pub frame_every: usize,
     /// Output layout.
     pub layout: Layout,
     /// World size and resolution.
@@ -63,6 +67,7 @@ impl Default for GenerateConfig {
             seed: 0,
             platform: PlatformKind::Warthog,
             frames: 500,
+            frame_every: 1,
             layout: Layout::Rellis,
             world: WorldConfig::default(),
             rig: Rig::default(),
@@ -73,6 +78,10 @@ impl Default for GenerateConfig {
             split: "training".into(),
         }
     }
+}
+
+fn one() -> usize {
+    1
 }
 
 /// What `generate` produced.
@@ -186,6 +195,12 @@ fn validate(cfg: &GenerateConfig) -> Result<(), WorldError> {
     if cfg.frames == 0 || cfg.frames > 100_000 {
         return bad("frames", format!("{} frames: need 1..=100000", cfg.frames));
     }
+    if cfg.frame_every == 0 || cfg.frame_every > 100 {
+        return bad(
+            "frame_every",
+            format!("every {} poses: need 1..=100", cfg.frame_every),
+        );
+    }
     let c = &cfg.rig.camera;
     if c.width == 0
         || c.height == 0
@@ -220,7 +235,14 @@ pub fn generate(
     validate(cfg)?;
     create_dir(out)?;
     let prepared = PreparedWorld::new(cfg.seed, &cfg.world)?;
-    let drive = prepared.drive(cfg.platform, &cfg.rig, cfg.frames, cfg.seed)?;
+    let drive = prepared
+        .drive(
+            cfg.platform,
+            &cfg.rig,
+            cfg.frames * cfg.frame_every,
+            cfg.seed,
+        )?
+        .every(cfg.frame_every);
     let extras = ExtrasWriter::create(out, &ALL_PLATFORMS, cfg.layout == Layout::Rellis)?;
     let config_text = serde_json::to_string_pretty(cfg).unwrap_or_default();
     write_file(&extras.path("generate.json"), config_text.as_bytes())?;

@@ -30,6 +30,18 @@ pub struct Drive {
     pub waypoints: Vec<[f32; 2]>,
 }
 
+impl Drive {
+    /// Every `k`-th frame of the drive (k >= 1), waypoints unchanged.
+    pub fn every(self, k: usize) -> Drive {
+        let k = k.max(1);
+        Drive {
+            poses: self.poses.into_iter().step_by(k).collect(),
+            path: self.path.into_iter().step_by(k).collect(),
+            waypoints: self.waypoints,
+        }
+    }
+}
+
 /// How far routes stay from blocked cells, metres.
 pub fn route_margin(platform: &Platform) -> f32 {
     (0.5 * platform.width + 0.3).max(0.6)
@@ -56,13 +68,15 @@ pub fn drive(
     let start = planner
         .pick_start(&mut rng)
         .ok_or_else(|| no_route("no open start area in the map centre".into()))?;
+    // Goals only where the start can reach: obstacles and banks wall maps into compartments.
+    let reachable = planner.reachable_from(start);
     let mut route = vec![planner.position(start)];
     let mut waypoints = vec![planner.position(start)];
     let mut here = start;
     let mut length = 0.0;
     let mut failures = 0;
     while length < needed {
-        let goal = planner.pick_goal(here, &mut rng);
+        let goal = planner.pick_goal(here, &reachable, &mut rng);
         match goal.and_then(|g| planner.astar(here, g).map(|p| (g, p))) {
             Some((goal, leg)) => {
                 for &node in &leg[1..] {
@@ -186,6 +200,20 @@ impl<'a> Planner<'a> {
         on_trail.or_else(|| candidates.iter().find(roomy)).copied()
     }
 
+    /// Every free node connected to `n` through free nodes.
+    fn reachable_from(&self, n: usize) -> Vec<bool> {
+        let mut seen = vec![false; self.free.len()];
+        let mut stack = vec![n];
+        while let Some(m) = stack.pop() {
+            if !self.free[m] || seen[m] {
+                continue;
+            }
+            seen[m] = true;
+            stack.extend(self.neighbours(m).map(|(k, _)| k));
+        }
+        seen
+    }
+
     /// How many free nodes a bounded flood fill reaches from `n` (0 if blocked).
     fn open_area(&self, n: usize) -> usize {
         let mut seen = std::collections::HashSet::new();
@@ -201,14 +229,14 @@ impl<'a> Planner<'a> {
 
     /// A free node 20-60 m away, on a trail when one is found: routes mostly follow the
     /// trails (and the obstacles lining them) and cross open ground between them.
-    fn pick_goal(&self, from: usize, rng: &mut ChaCha8Rng) -> Option<usize> {
+    fn pick_goal(&self, from: usize, reachable: &[bool], rng: &mut ChaCha8Rng) -> Option<usize> {
         let p = self.position(from);
         let candidates: Vec<usize> = (0..400)
             .map(|_| self.random_node(rng, 0.15, 0.85))
             .filter(|&n| {
                 let q = self.position(n);
                 let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-                self.free[n] && (20.0..60.0).contains(&d)
+                reachable[n] && (20.0..60.0).contains(&d)
             })
             .collect();
         let on_trail = candidates.iter().find(|n| self.on_trail(**n));
@@ -240,7 +268,7 @@ impl<'a> Planner<'a> {
         let class = Class::from_id(self.world.classes[k]);
         let surface = match class {
             Some(Class::Dirt) => 1.0,
-            Some(Class::Grass) => 2.0,
+            Some(Class::Grass) => 3.0,
             // Passable but avoided: ground the platform (almost) never drives on.
             Some(Class::Gravel) => 4.0,
             _ => 2.0,

@@ -202,11 +202,11 @@ pub fn scatter_open_ground(
     let (sx, sy) = grid.size();
     let lumps = Noise2::new(seed, LUMPS);
     let scrub = Noise2::new(seed, SCRUB);
-    for _ in 0..(sx * sy * 0.03) as usize {
+    for _ in 0..(sx * sy * 0.05) as usize {
         let (x, y) = (rng.gen_range(0.0..sx), rng.gen_range(0.0..sy));
         let angle = rng.gen_range(0.0..std::f32::consts::PI);
         let obstacle = Obstacle::draw(rng, angle);
-        let keep = 0.2 + 0.8 * smoothstep(0.0, 0.3, scrub.fbm(x, y, 35.0, 2, 0.5));
+        let keep = 0.35 + 0.65 * smoothstep(0.0, 0.3, scrub.fbm(x, y, 35.0, 2, 0.5));
         let k = grid.nearest(x, y);
         let wet = matches!(fields.class(k), Class::Puddle | Class::Mud | Class::Water);
         if rng.gen::<f32>() > keep || trails.mask[k] > 0.1 || wet {
@@ -216,7 +216,7 @@ pub fn scatter_open_ground(
     }
 }
 
-/// Obstacles lined along both sides of every trail, their near edge 0.6-2.8 m beyond the
+/// Obstacles lined along both sides of every trail (one every ~2 m), their near edge 0.8-2.5 m beyond the
 /// trail's edge, logs and berms roughly parallel to it: a platform driving the trail passes
 /// them within a few metres.
 pub fn line_trails(
@@ -228,14 +228,14 @@ pub fn line_trails(
 ) {
     let lumps = Noise2::new(seed, LUMPS ^ 0x7A11);
     for line in &trails.lines {
-        for point in line.iter().step_by(3) {
-            if rng.gen::<f32>() > 0.6 {
+        for point in line {
+            if rng.gen::<f32>() > 0.45 {
                 continue;
             }
             let side = if rng.gen::<bool>() { 1.0 } else { -1.0 };
             let skew = rng.gen_range(-0.3..0.3);
             let obstacle = Obstacle::draw(rng, point.heading + skew);
-            let offset = point.half_width + rng.gen_range(0.6..2.8) + obstacle.reach(skew);
+            let offset = point.half_width + rng.gen_range(0.8..2.5) + obstacle.reach(skew);
             let (nx, ny) = (-point.heading.sin() * side, point.heading.cos() * side);
             let (x, y) = (point.x + nx * offset, point.y + ny * offset);
             let (sx, sy) = grid.size();

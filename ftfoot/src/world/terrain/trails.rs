@@ -32,7 +32,7 @@ pub struct Trails {
 pub fn draw_trails(grid: &VertexGrid, rng: &mut ChaCha8Rng) -> Trails {
     let mut mask = vec![0.0f32; grid.nx * grid.ny];
     let (sx, sy) = grid.size();
-    let count = 3 + (sx * sy / 20000.0) as usize;
+    let count = 3 + (sx * sy / 8000.0) as usize;
     let mut lines = Vec::with_capacity(count);
     for _ in 0..count {
         let (mut x, mut y) = (rng.gen_range(0.1..0.9) * sx, rng.gen_range(0.1..0.9) * sy);
