@@ -24,9 +24,13 @@ for spec in "training 1 $frames" "validation 2 $((frames / 3))" "testing 3 $fram
       --frame-every 3 --width 320 --height 180 --split "$split" --out "$out/world"
   fi
 done
-# The world is hilly: footprints sit 1.25 m below each future pose (the ground actually driven),
-# not on the reference's flat plane below the current one, which leaves the ground over crests.
+# Two departures from the reference, both measured in docs/world.md and README.md:
+# - the world is hilly: footprints sit 1.25 m below each future pose (the ground actually
+#   driven), not on the reference's flat plane below the current one, which leaves the ground
+#   over crests;
+# - validation and evaluation normalise each frame with its own batch-norm statistics, as
+#   training with batch 1 does; the running statistics (the reference's) are scored beside.
 $ftfoot train --data "$out/world" --height 180 --width 320 --epochs 50 \
-  --footprint-heights poses --time-budget-min "$minutes" --out "$out/train"
+  --footprint-heights poses --frame-statistics --time-budget-min "$minutes" --out "$out/train"
 $ftfoot eval --checkpoint "$out/train/model_best.safetensors" --split testing \
   --figure-frames 4 --out "$out/eval"

@@ -58,6 +58,10 @@ pub struct TrainArgs {
     /// Log every module's gradient norm at every step.
     #[arg(long)]
     pub log_grad_norms: bool,
+    /// Validate (choose model_best) with each frame's own batch-norm statistics instead of
+    /// the running ones.
+    #[arg(long)]
+    pub frame_statistics: bool,
     /// ORFD footprint height: `flat` (the reference's plane 1.25 m below the LiDAR) or
     /// `poses` (1.25 m below each future pose, for hilly ground).
     #[arg(long)]
@@ -119,6 +123,7 @@ impl TrainArgs {
             };
         }
         cfg.resume |= self.resume;
+        cfg.frame_statistics |= self.frame_statistics;
         cfg.log_gradient_norms |= self.log_grad_norms;
         Ok(cfg)
     }
@@ -174,6 +179,10 @@ pub struct EvalArgs {
     /// 30 = ATV, 20 = small UGV).
     #[arg(long, default_value_t = 25.0)]
     pub max_slope_deg: f64,
+    /// Normalise each frame with its own batch-norm statistics (default: as the checkpoint's
+    /// training run validated; the reference uses the running statistics).
+    #[arg(long)]
+    pub frame_statistics: Option<bool>,
     /// Also draw this many frames (RGB, footprint, prediction, ground truth) to frames.png.
     #[arg(long, default_value_t = 0)]
     pub figure_frames: usize,
@@ -196,6 +205,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     let ecfg = EvalConfig {
         threshold: a.threshold,
         max_slope_deg: a.max_slope_deg,
+        frame_statistics: a.frame_statistics.unwrap_or(cfg.frame_statistics),
         ..EvalConfig::default()
     };
     let report = evaluate(&model, &split, &ecfg, false)?;
@@ -204,6 +214,8 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         "frames": report.frames, "threshold": a.threshold,
         "model": Scores { all: report.scores, ground: report.ground_scores },
         "confusion": report.confusion, "input_dependence": report.dependence,
+        "frame_statistics": ecfg.frame_statistics,
+        "model_other_normalisation": report.other_normalisation,
         "baselines": report.baselines, "max_slope_deg": a.max_slope_deg,
         "median_forward_ms": report.median_forward_ms,
     });
@@ -233,7 +245,12 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         all: report.scores,
         ground: report.ground_scores,
     };
-    let mut rows = vec![("model", model_scores)];
+    let (this, other) = if ecfg.frame_statistics {
+        ("model (frame BN stats)", "model (running BN stats)")
+    } else {
+        ("model (running BN stats)", "model (frame BN stats)")
+    };
+    let mut rows = vec![(this, model_scores), (other, report.other_normalisation)];
     if let Some(b) = &report.baselines {
         rows.extend([
             ("baseline: footprint", b.footprint),

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use autograd::{Float, Tape, Tensor};
 use indicatif::ProgressBar;
-use layers::Module;
+use layers::{Buffer, Entry, Module};
 use serde::Serialize;
 
 use crate::data::{FrameSource, Mask, Sample, Source};
@@ -31,6 +31,12 @@ pub struct EvalConfig {
     pub max_slope_deg: f64,
     /// Score the baselines too (validation during training does without them).
     pub baselines: bool,
+    /// Normalise each frame with its own batch-norm statistics (as training with batch 1
+    /// does) instead of the running ones (the reference's `model.eval()`). The model is trained
+    /// on per-frame statistics; on the procedural world the running ones, an average over
+    /// frames as different as sky-filled and grass-filled views, can turn a good checkpoint
+    /// into one that calls almost nothing traversable. The other normalisation is scored too.
+    pub frame_statistics: bool,
 }
 
 impl Default for EvalConfig {
@@ -40,6 +46,7 @@ impl Default for EvalConfig {
             sweep_steps: 20,
             max_slope_deg: 25.0,
             baselines: true,
+            frame_statistics: false,
         }
     }
 }
@@ -104,6 +111,8 @@ pub struct EvalReport {
     pub scores: FreespaceScores,
     /// The model's scores over the ground only (sky and void excluded from both sides).
     pub ground_scores: FreespaceScores,
+    /// The model scored with the other batch-norm normalisation than the headline's.
+    pub other_normalisation: Scores,
     pub sweep: ThresholdSweep,
     pub dependence: InputDependence,
     /// `None` when [`EvalConfig::baselines`] is off.
@@ -120,6 +129,36 @@ pub fn traversable_probability<T: Float>(
     let p = trav.softmax(1)?.narrow(1, 1, 1)?;
     let up = p.resize_bilinear((h, w), true)?;
     Ok(up.data().iter().map(|v| v.to_f64() as f32).collect())
+}
+
+/// The running batch-norm statistics of a model, to put back: a train-mode forward (each
+/// frame's own statistics) updates them.
+type Saved<'a> = Vec<(&'a Buffer<f32>, Tensor<f32>)>;
+
+fn save_running_statistics(model: &FtFoot<f32>) -> Saved<'_> {
+    model
+        .state_entries()
+        .into_iter()
+        .filter_map(|(_, e)| match e {
+            Entry::Buffer(b) => Some((b, b.value())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Puts `saved` back and switches the batch norms between running statistics (`false`) and
+/// each frame's own (`true`: train mode with dropout off).
+fn normalise_by_frame(model: &FtFoot<f32>, by_frame: bool, saved: &Saved) -> Result<()> {
+    for (buffer, value) in saved {
+        buffer.set(value.clone())?;
+    }
+    if by_frame {
+        model.train();
+        Module::<f32>::eval(model.dropout());
+    } else {
+        model.eval();
+    }
+    Ok(())
 }
 
 /// Running per-pixel moments of P(traversable), and its distance to the all-zero input's.
@@ -176,10 +215,11 @@ pub fn evaluate(
     cfg: &EvalConfig,
     quiet: bool,
 ) -> Result<EvalReport> {
-    model.eval();
+    let saved = save_running_statistics(model);
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
     let mut model_tally = Tally::default();
+    let mut other_tally = Tally::default();
     let mut sweep = ThresholdSweep::new(cfg.sweep_steps);
     let (mut foot, mut geo, mut all) = (Tally::default(), Tally::default(), Tally::default());
     let mut truths: Vec<(Mask, Vec<bool>)> = Vec::new();
@@ -205,6 +245,12 @@ pub fn evaluate(
             _ => vec![true; truth_px.len()],
         };
         let rgbd = Tensor::from_vec(sample.rgbd.clone(), &[1, 4, sample.height, sample.width])?;
+        // The other normalisation first, then the headline's for everything else.
+        normalise_by_frame(model, !cfg.frame_statistics, &saved)?;
+        let other = traversable_probability(&model.forward(&tape, &rgbd)?.trav, size)?;
+        let other: Vec<bool> = other.iter().map(|&p| p as f64 > cfg.threshold).collect();
+        other_tally.add(&truth_px, &other, &ground);
+        normalise_by_frame(model, cfg.frame_statistics, &saved)?;
         if zero.is_none() {
             let blank = Tensor::zeros(&[1, 4, sample.height, sample.width]);
             zero = Some(traversable_probability(
@@ -235,6 +281,7 @@ pub fn evaluate(
         frames += 1;
     }
     bar.finish_and_clear();
+    normalise_by_frame(model, false, &saved)?;
     model.train();
     if times.len() > 1 {
         times.remove(0);
@@ -255,6 +302,7 @@ pub fn evaluate(
         confusion: model_tally.all,
         scores: model_tally.all.scores(),
         ground_scores: model_tally.ground.scores(),
+        other_normalisation: other_tally.scores(),
         sweep,
         dependence: spread.result(),
         baselines,

@@ -51,6 +51,9 @@ pub struct TrainConfig {
     pub log_gradient_norms: bool,
     /// Continue from `<out>/last.safetensors` if it exists.
     pub resume: bool,
+    /// Validate (and so choose `model_best`) with each frame's own batch-norm statistics
+    /// rather than the running ones the reference uses (see `EvalConfig::frame_statistics`).
+    pub frame_statistics: bool,
 }
 
 impl Default for TrainConfig {
@@ -68,6 +71,7 @@ impl Default for TrainConfig {
             out: PathBuf::from("runs/train"),
             log_gradient_norms: false,
             resume: false,
+            frame_statistics: false,
         }
     }
 }

@@ -298,11 +298,14 @@ impl<'a> Trainer<'a> {
             (Some(val), SelectionMetric::Iou) => {
                 let cfg = EvalConfig {
                     baselines: false,
+                    frame_statistics: self.cfg.frame_statistics,
                     ..EvalConfig::default()
                 };
                 let report = evaluate(&self.model, val, &cfg, self.quiet)?;
                 let record = json!({
                     "iou": report.scores.iou, "ground_iou": report.ground_scores.iou,
+                    "frame_statistics": self.cfg.frame_statistics,
+                    "other_normalisation_iou": report.other_normalisation.all.iou,
                     "prediction_std": report.dependence.prediction_std,
                     "zero_input_mean_abs_diff": report.dependence.zero_input_mean_abs_diff,
                 });
