@@ -111,6 +111,17 @@ fn generate_train_evaluate_predict() {
     ] {
         assert!((0.0..=1.0).contains(&v), "{v}");
     }
+    // Scoring with each frame's own batch-norm statistics leaves the running ones as they were.
+    let by_frame = EvalConfig {
+        frame_statistics: true,
+        baselines: false,
+        ..EvalConfig::default()
+    };
+    let framed = evaluate(&model, &validation, &by_frame, true).unwrap();
+    assert_eq!(framed.other_normalisation.all, report.scores);
+    assert_eq!(framed.scores, report.other_normalisation.all);
+    let again = evaluate(&model, &validation, &EvalConfig::default(), true).unwrap();
+    assert_eq!(again.scores, report.scores);
     let d = report.dependence;
     assert!((0.0..=0.5).contains(&d.prediction_std), "{d:?}");
     assert!(

@@ -3,8 +3,8 @@
 
 use ftfoot::world::terrain::classes::Class;
 use ftfoot::world::{
-    render_frame, CameraConfig, Conditions, HeightField, LidarConfig, Lighting, Rig, World,
-    WorldConfig,
+    render_frame, CameraConfig, Conditions, HeightField, LidarConfig, Lighting, PlatformKind,
+    PreparedWorld, Rig, World, WorldConfig,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -79,7 +79,8 @@ fn depth_equals_analytic_distance_on_a_slope() {
 
 #[test]
 fn lidar_points_land_on_pixels_whose_depth_agrees() {
-    let world = World::generate(
+    // A pose the Warthog drives through: obstacles line its route, none stands on it.
+    let prepared = PreparedWorld::new(
         5,
         &WorldConfig {
             size_m: 80.0,
@@ -87,14 +88,15 @@ fn lidar_points_land_on_pixels_whose_depth_agrees() {
         },
     )
     .unwrap();
+    let world = &prepared.world;
     let rig = Rig::default();
-    let (x, y) = (40.0, 40.0);
-    let ground = world.ground.height(x, y);
-    let yaw = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.7);
-    let lidar_pose = Isometry3::from_parts(Translation3::new(x, y, ground + rig.lidar_height), yaw);
+    let lidar_pose = prepared
+        .drive(PlatformKind::Warthog, &rig, 40, 5)
+        .unwrap()
+        .poses[20];
     let cam_pose = lidar_pose * rig.camera_in_lidar();
     let render = render_frame(
-        &world,
+        world,
         &cam_pose,
         &rig.camera,
         &Conditions::preset(Lighting::Day, 0.0),
@@ -104,7 +106,7 @@ fn lidar_points_land_on_pixels_whose_depth_agrees() {
         reed_pass: 0.0,
         ..LidarConfig::default()
     };
-    let cloud = lidar.scan(&world, &lidar_pose, 9);
+    let cloud = lidar.scan(world, &lidar_pose, 9);
     assert_eq!(cloud.len(), 64 * 1024);
     let to_cam = rig.lidar_to_camera();
     let (mut projected, mut agree) = (0, 0);

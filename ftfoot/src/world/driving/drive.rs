@@ -76,7 +76,7 @@ pub fn drive(
     let mut length = 0.0;
     let mut failures = 0;
     while length < needed {
-        let goal = planner.pick_goal(here, &reachable, &mut rng);
+        let goal = planner.pick_goal(here, &reachable, failures >= 200, &mut rng);
         match goal.and_then(|g| planner.astar(here, g).map(|p| (g, p))) {
             Some((goal, leg)) => {
                 for &node in &leg[1..] {
@@ -90,7 +90,7 @@ pub fn drive(
             }
             None => {
                 failures += 1;
-                if failures > 200 {
+                if failures > 400 {
                     return Err(no_route(format!(
                         "found only {length:.0} m of the {needed:.0} m needed"
                     )));
@@ -229,7 +229,15 @@ impl<'a> Planner<'a> {
 
     /// A free node 20-60 m away, on a trail when one is found: routes mostly follow the
     /// trails (and the obstacles lining them) and cross open ground between them.
-    fn pick_goal(&self, from: usize, reachable: &[bool], rng: &mut ChaCha8Rng) -> Option<usize> {
+    /// With `near_ok` (a small map or a walled compartment, after many failures) any
+    /// reachable node 5 m or more away will do.
+    fn pick_goal(
+        &self,
+        from: usize,
+        reachable: &[bool],
+        near_ok: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<usize> {
         let p = self.position(from);
         let candidates: Vec<usize> = (0..400)
             .map(|_| self.random_node(rng, 0.15, 0.85))
@@ -240,7 +248,18 @@ impl<'a> Planner<'a> {
             })
             .collect();
         let on_trail = candidates.iter().find(|n| self.on_trail(**n));
-        on_trail.or(candidates.first()).copied()
+        let found = on_trail.or(candidates.first()).copied();
+        found.or_else(|| {
+            if !near_ok {
+                return None;
+            }
+            (0..400)
+                .map(|_| self.random_node(rng, 0.0, 1.0))
+                .find(|&n| {
+                    let q = self.position(n);
+                    reachable[n] && ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= 5.0
+                })
+        })
     }
 
     fn neighbours(&self, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
