@@ -28,7 +28,7 @@ pub struct Trails {
 }
 
 /// Draw the trails: each starts inside the map and wanders with a slowly varying heading; its
-/// width varies along it (1.6-3.6 m), so the view from a trail changes from frame to frame.
+/// width varies along it (1.2-3.6 m), so the view from a trail changes from frame to frame.
 pub fn draw_trails(grid: &VertexGrid, rng: &mut ChaCha8Rng) -> Trails {
     let mut mask = vec![0.0f32; grid.nx * grid.ny];
     let (sx, sy) = grid.size();
