@@ -146,18 +146,18 @@ fn save_running_statistics(model: &FtFoot<f32>) -> Saved<'_> {
         .collect()
 }
 
-/// Puts `saved` back and switches the batch norms between running statistics (`false`) and
-/// each frame's own (`true`: train mode with dropout off).
+/// Switches the batch norms between each frame's own statistics (`true`: train mode with
+/// dropout off) and the running ones (`false`), which are first put back from `saved`.
 fn normalise_by_frame(model: &FtFoot<f32>, by_frame: bool, saved: &Saved) -> Result<()> {
-    for (buffer, value) in saved {
-        buffer.set(value.clone())?;
-    }
     if by_frame {
         model.train();
         Module::<f32>::eval(model.dropout());
-    } else {
-        model.eval();
+        return Ok(());
     }
+    for (buffer, value) in saved {
+        buffer.set(value.clone())?;
+    }
+    model.eval();
     Ok(())
 }
 
@@ -318,9 +318,6 @@ fn row_oracle(truths: &[(Mask, Vec<bool>)]) -> Result<Tally> {
     }
     let prior = RowPrior::fit(truths.iter().map(|(m, _)| (m.height, m.width, &m.data[..])))?;
     for (mask, ground) in truths {
-        if mask.height != prior.height() {
-            continue;
-        }
         let truth: Vec<bool> = mask.data.iter().map(|&v| v > 0).collect();
         tally.add(&truth, &prior.predict(mask.width), ground);
     }

@@ -42,6 +42,11 @@ impl Drive {
     }
 }
 
+/// Straight-line distance between two ground positions, metres.
+fn distance(a: [f32; 2], b: [f32; 2]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
 /// How far routes stay from blocked cells, metres.
 pub fn route_margin(platform: &Platform) -> f32 {
     (0.5 * platform.width + 0.3).max(0.6)
@@ -82,7 +87,7 @@ pub fn drive(
                 for &node in &leg[1..] {
                     let p = planner.position(node);
                     let last = route[route.len() - 1];
-                    length += ((p[0] - last[0]).powi(2) + (p[1] - last[1]).powi(2)).sqrt();
+                    length += distance(p, last);
                     route.push(p);
                 }
                 waypoints.push(planner.position(goal));
@@ -241,25 +246,18 @@ impl<'a> Planner<'a> {
         let p = self.position(from);
         let candidates: Vec<usize> = (0..400)
             .map(|_| self.random_node(rng, 0.15, 0.85))
-            .filter(|&n| {
-                let q = self.position(n);
-                let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-                reachable[n] && (20.0..60.0).contains(&d)
-            })
+            .filter(|&n| reachable[n] && (20.0..60.0).contains(&distance(p, self.position(n))))
             .collect();
-        let on_trail = candidates.iter().find(|n| self.on_trail(**n));
-        let found = on_trail.or(candidates.first()).copied();
-        found.or_else(|| {
-            if !near_ok {
-                return None;
-            }
-            (0..400)
-                .map(|_| self.random_node(rng, 0.0, 1.0))
-                .find(|&n| {
-                    let q = self.position(n);
-                    reachable[n] && ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= 5.0
-                })
-        })
+        let found = candidates.iter().find(|n| self.on_trail(**n));
+        if let Some(&goal) = found.or(candidates.first()) {
+            return Some(goal);
+        }
+        if !near_ok {
+            return None;
+        }
+        (0..400)
+            .map(|_| self.random_node(rng, 0.0, 1.0))
+            .find(|&n| reachable[n] && distance(p, self.position(n)) >= 5.0)
     }
 
     fn neighbours(&self, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
@@ -300,7 +298,7 @@ impl<'a> Planner<'a> {
         let goal = self.position(to);
         let h = |n: usize| {
             let p = self.position(n);
-            ((p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2)).sqrt()
+            distance(p, goal)
         };
         // Dense arrays: the lattice has ~1M nodes, cheaper than hashing every visit.
         let mut g = vec![f32::INFINITY; self.nx * self.ny];
@@ -373,7 +371,7 @@ fn resample(route: &[[f32; 2]], step: f32, count: usize) -> Vec<[f32; 2]> {
     out.push(route[0]);
     while out.len() < count && seg + 1 < route.len() {
         let (a, b) = (route[seg], route[seg + 1]);
-        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let len = distance(a, b);
         if along + step <= len {
             along += step;
             let f = along / len;

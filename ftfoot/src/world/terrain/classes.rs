@@ -143,6 +143,11 @@ impl Class {
         }
     }
 
+    /// Standing water or mud: no obstacle or tree is placed there.
+    pub fn is_wet(self) -> bool {
+        matches!(self, Class::Puddle | Class::Mud | Class::Water)
+    }
+
     /// Whether LiDAR beams and vehicles can pass through its visible surface to the ground
     /// below (tall grass and reeds bend over).
     pub fn penetrable(self) -> bool {

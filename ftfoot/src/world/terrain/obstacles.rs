@@ -208,8 +208,7 @@ pub fn scatter_open_ground(
         let obstacle = Obstacle::draw(rng, angle);
         let keep = 0.35 + 0.65 * smoothstep(0.0, 0.3, scrub.fbm(x, y, 35.0, 2, 0.5));
         let k = grid.nearest(x, y);
-        let wet = matches!(fields.class(k), Class::Puddle | Class::Mud | Class::Water);
-        if rng.gen::<f32>() > keep || trails.mask[k] > 0.1 || wet {
+        if rng.gen::<f32>() > keep || trails.mask[k] > 0.1 || fields.class(k).is_wet() {
             continue;
         }
         obstacle.stamp(grid, fields, &lumps, x, y);
@@ -236,15 +235,12 @@ pub fn line_trails(
             let skew = rng.gen_range(-0.3..0.3);
             let obstacle = Obstacle::draw(rng, point.heading + skew);
             let offset = point.half_width + rng.gen_range(0.8..2.5) + obstacle.reach(skew);
-            let (nx, ny) = (-point.heading.sin() * side, point.heading.cos() * side);
-            let (x, y) = (point.x + nx * offset, point.y + ny * offset);
-            let (sx, sy) = grid.size();
-            if x < 0.0 || y < 0.0 || x > sx || y > sy {
+            let (x, y) = point.beside(side * offset);
+            if !grid.contains(x, y) {
                 continue;
             }
             let k = grid.nearest(x, y);
-            let wet = matches!(fields.class(k), Class::Puddle | Class::Mud | Class::Water);
-            if trails.mask[k] > 0.05 || wet {
+            if trails.mask[k] > 0.05 || fields.class(k).is_wet() {
                 continue; // another trail, or water
             }
             obstacle.stamp(grid, fields, &lumps, x, y);

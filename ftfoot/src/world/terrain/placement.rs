@@ -184,11 +184,8 @@ fn scatter_trees(
         if rng.gen::<f32>() < 0.2 {
             let side = if rng.gen::<bool>() { 1.0 } else { -1.0 };
             let offset = side * (point.half_width + rng.gen_range(1.2..4.0));
-            let (x, y) = (
-                point.x - point.heading.sin() * offset,
-                point.y + point.heading.cos() * offset,
-            );
-            if x > 0.0 && y > 0.0 && x < sx && y < sy {
+            let (x, y) = point.beside(offset);
+            if grid.contains(x, y) {
                 sites.push((x, y, 2.5));
             }
         }
@@ -196,11 +193,7 @@ fn scatter_trees(
     for (x, y, min_crown_bottom) in sites {
         let k = grid.nearest(x, y);
         let class = Class::from_id(layout.classes[k]).unwrap_or(Class::Grass);
-        let wet = matches!(
-            class,
-            Class::Puddle | Class::Mud | Class::Reeds | Class::Water
-        );
-        if trails.mask[k] > 0.05 || wet {
+        if trails.mask[k] > 0.05 || class.is_wet() || class == Class::Reeds {
             continue;
         }
         let crown_half_height = rng.gen_range(1.5..3.0);

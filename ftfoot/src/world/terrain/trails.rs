@@ -19,6 +19,16 @@ pub struct TrailPoint {
     pub half_width: f32,
 }
 
+impl TrailPoint {
+    /// The point `offset` metres to the left of the centre line (negative: to the right).
+    pub fn beside(&self, offset: f32) -> (f32, f32) {
+        (
+            self.x - self.heading.sin() * offset,
+            self.y + self.heading.cos() * offset,
+        )
+    }
+}
+
 /// The trails: 1 on a trail, 0 off it, and every trail's centre line.
 pub struct Trails {
     /// Soft mask per vertex.
@@ -49,7 +59,7 @@ pub fn draw_trails(grid: &VertexGrid, rng: &mut ChaCha8Rng) -> Trails {
             heading += turn;
             x += heading.cos();
             y += heading.sin();
-            if x < 0.0 || y < 0.0 || x > sx || y > sy {
+            if !grid.contains(x, y) {
                 break;
             }
             let half_width = base + swing * (step as f32 / 17.0 + phase).sin();

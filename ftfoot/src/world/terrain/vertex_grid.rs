@@ -27,6 +27,12 @@ impl VertexGrid {
         )
     }
 
+    /// Whether (x, y) lies on the grid.
+    pub fn contains(&self, x: f32, y: f32) -> bool {
+        let (sx, sy) = self.size();
+        (0.0..=sx).contains(&x) && (0.0..=sy).contains(&y)
+    }
+
     /// Index of the vertex nearest (x, y), clamped to the grid.
     pub fn nearest(&self, x: f32, y: f32) -> usize {
         let i = ((x / self.cell).round().max(0.0) as usize).min(self.nx - 1);
