@@ -130,7 +130,7 @@ fn generate_train_evaluate_predict() {
 
     // The figure: four panels per frame, frames spread over the split.
     let figure = scratch.0.join("frames.png");
-    let shown = frames_figure(&model, &validation, 2, &figure).unwrap();
+    let shown = frames_figure(&model, &validation, 2, true, &figure).unwrap();
     assert_eq!(shown.len(), 2);
     assert_ne!(shown[0], shown[1]);
     let image = image::open(&figure).unwrap();
@@ -138,8 +138,11 @@ fn generate_train_evaluate_predict() {
 
     // Predict: a probability map and an overlay per frame.
     let pngs = scratch.0.join("predict");
-    let predicted = predict_to_pngs(&model, &validation, &pngs, 4).unwrap();
+    let predicted = predict_to_pngs(&model, &validation, &pngs, 4, true).unwrap();
     assert_eq!(predicted.frames, 4);
+    // Neither drawing nor predicting by each frame's statistics moved the running ones.
+    let after = evaluate(&model, &validation, &EvalConfig::default(), true).unwrap();
+    assert_eq!(after.scores, report.scores);
     let written = std::fs::read_dir(&pngs).unwrap().count();
     assert_eq!(written, 8, "two PNGs per predicted frame");
     let first = std::fs::read_dir(&pngs)

@@ -7,14 +7,14 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use crate::data::{DataConfig, FootprintHeights, Source};
+use crate::data::{DataConfig, FootprintHeights, SkippedFrame, Source};
 use crate::error::{Error, Result};
 use crate::eval::figure::frames_figure;
 use crate::eval::plot::precision_recall_png;
 use crate::eval::predict::predict_to_pngs;
 use crate::eval::run::{evaluate, EvalConfig, Scores};
 use crate::model::Variant;
-use crate::train::checkpointing::load_trained;
+use crate::train::checkpointing::{load_trained, SKIPPED_FRAMES_FILE};
 use crate::train::{train, TrainConfig};
 
 #[derive(Args)]
@@ -52,9 +52,17 @@ pub struct TrainArgs {
     /// At most this many frames per split.
     #[arg(long)]
     pub max_frames: Option<usize>,
-    /// Continue from <out>/last.safetensors.
-    #[arg(long)]
+    /// Continue from <out>/last.safetensors (the config's learning rate and weight decay
+    /// apply).
+    #[arg(long, conflicts_with = "force")]
     pub resume: bool,
+    /// Replace a run already in the output folder (its files are removed first).
+    #[arg(long)]
+    pub force: bool,
+    /// Leave out frames that fail to open or load, and list them in
+    /// <out>/skipped_frames.txt, instead of stopping at the first.
+    #[arg(long)]
+    pub skip_bad_frames: bool,
     /// Log every module's gradient norm at every step.
     #[arg(long)]
     pub log_grad_norms: bool,
@@ -62,6 +70,10 @@ pub struct TrainArgs {
     /// the running ones.
     #[arg(long)]
     pub frame_statistics: bool,
+    /// Before each epoch's checkpoint, measure the running batch-norm statistics over this
+    /// many training frames instead of keeping the momentum average (0: off, the reference).
+    #[arg(long)]
+    pub recalibrate_batch_norm: Option<usize>,
     /// ORFD footprint height: `flat` (the reference's plane 1.25 m below the LiDAR) or
     /// `poses` (1.25 m below each future pose, for hilly ground).
     #[arg(long)]
@@ -71,13 +83,7 @@ pub struct TrainArgs {
 impl TrainArgs {
     pub fn config(&self) -> Result<TrainConfig> {
         let mut cfg = match &self.config {
-            Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(Error::io("read", p))?;
-                toml::from_str(&text).map_err(|source| Error::ConfigFile {
-                    path: p.clone(),
-                    source,
-                })?
-            }
+            Some(p) => TrainConfig::from_toml_file(p)?,
             None => TrainConfig::default(),
         };
         if let Some(v) = &self.data {
@@ -108,6 +114,9 @@ impl TrainArgs {
         if let Some(v) = self.max_steps_per_epoch {
             cfg.max_steps_per_epoch = v;
         }
+        if let Some(v) = self.recalibrate_batch_norm {
+            cfg.recalibrate_batch_norm_frames = v;
+        }
         if let Some(v) = self.max_frames {
             cfg.data.max_frames = v;
         }
@@ -123,6 +132,8 @@ impl TrainArgs {
             };
         }
         cfg.resume |= self.resume;
+        cfg.force |= self.force;
+        cfg.data.skip_bad_frames |= self.skip_bad_frames;
         cfg.frame_statistics |= self.frame_statistics;
         cfg.log_gradient_norms |= self.log_grad_norms;
         Ok(cfg)
@@ -148,7 +159,7 @@ pub fn run_train(a: &TrainArgs) -> Result<()> {
     eprintln!("{text}");
     let summary = train(&cfg, false)?;
     eprintln!(
-        "trained {} epochs, {} steps in {:.0} s; best validation {}: {}; skipped frames: {}",
+        "trained {} epochs, {} steps in {:.0} s; best validation {}: {}",
         summary.epochs_done,
         summary.steps,
         summary.seconds,
@@ -156,9 +167,40 @@ pub fn run_train(a: &TrainArgs) -> Result<()> {
         summary
             .best_metric
             .map_or("-".into(), |v| format!("{v:.4}")),
-        summary.skipped_frames
     );
+    let skipped: Vec<String> = summary
+        .skipped_frames
+        .iter()
+        .map(|(split, f)| format!("{split}/{}", f.name))
+        .collect();
+    if !skipped.is_empty() {
+        eprintln!(
+            "{}",
+            skipped_summary(&skipped, &cfg.out.join(SKIPPED_FRAMES_FILE))
+        );
+    }
     Ok(())
+}
+
+/// "skipped N bad frames (a, b, c, ...); see <report>".
+fn skipped_summary(names: &[String], report: &std::path::Path) -> String {
+    const SHOWN: usize = 5;
+    let more = if names.len() > SHOWN { ", ..." } else { "" };
+    format!(
+        "skipped {} bad frames ({}{more}); see {}",
+        names.len(),
+        names[..names.len().min(SHOWN)].join(", "),
+        report.display()
+    )
+}
+
+/// Creates `dir` and checks that a file can be written into it, before a long run that
+/// would only then find out.
+fn writable_folder(dir: &std::path::Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(Error::io("create", dir))?;
+    let probe = dir.join(".ftfoot-write-check");
+    std::fs::write(&probe, b"").map_err(Error::io("write into", dir))?;
+    std::fs::remove_file(&probe).map_err(Error::io("remove", &probe))
 }
 
 #[derive(Args)]
@@ -186,6 +228,9 @@ pub struct EvalArgs {
     /// Also draw this many frames (RGB, footprint, prediction, ground truth) to frames.png.
     #[arg(long, default_value_t = 0)]
     pub figure_frames: usize,
+    /// Leave out frames that fail to load (named in the output) instead of stopping.
+    #[arg(long)]
+    pub skip_bad_frames: bool,
     /// Where scores.json, sweep.csv and pr_curve.png go.
     #[arg(long)]
     pub out: PathBuf,
@@ -200,16 +245,36 @@ fn data_for(cfg: &TrainConfig, root: &Option<PathBuf>) -> DataConfig {
 }
 
 pub fn run_eval(a: &EvalArgs) -> Result<()> {
+    if !(0.0..=1.0).contains(&a.threshold) {
+        return Err(Error::Config(format!(
+            "--threshold must be in [0, 1], got {}",
+            a.threshold
+        )));
+    }
+    if !(a.max_slope_deg.is_finite() && (0.0..=90.0).contains(&a.max_slope_deg)) {
+        return Err(Error::Config(format!(
+            "--max-slope-deg must be in [0, 90], got {}",
+            a.max_slope_deg
+        )));
+    }
+    writable_folder(&a.out)?;
     let (model, cfg) = load_trained(&a.checkpoint)?;
-    let split = Source::open(&data_for(&cfg, &a.data), &a.split, false)?;
+    let mut data = data_for(&cfg, &a.data);
+    data.skip_bad_frames = a.skip_bad_frames;
+    let split = Source::open(&data, &a.split, false)?;
     let ecfg = EvalConfig {
         threshold: a.threshold,
         max_slope_deg: a.max_slope_deg,
         frame_statistics: a.frame_statistics.unwrap_or(cfg.frame_statistics),
+        skip_bad_frames: a.skip_bad_frames,
         ..EvalConfig::default()
     };
     let report = evaluate(&model, &split, &ecfg, false)?;
-    std::fs::create_dir_all(&a.out).map_err(Error::io("create", &a.out))?;
+    let skipped: Vec<&SkippedFrame> = split
+        .skipped_at_open()
+        .iter()
+        .chain(&report.skipped)
+        .collect();
     let scores = json!({
         "frames": report.frames, "threshold": a.threshold,
         "model": Scores { all: report.scores, ground: report.ground_scores },
@@ -218,6 +283,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         "model_other_normalisation": report.other_normalisation,
         "baselines": report.baselines, "max_slope_deg": a.max_slope_deg,
         "median_forward_ms": report.median_forward_ms,
+        "skipped_frames": skipped.iter().map(|f| json!({"frame": f.name, "error": f.error})).collect::<Vec<_>>(),
     });
     let pretty = serde_json::to_string_pretty(&scores)?;
     let write = |name: &str, text: &str| {
@@ -272,8 +338,18 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     );
     if a.figure_frames > 0 {
         let figure = a.out.join("frames.png");
-        let names = frames_figure(&model, &split, a.figure_frames, &figure)?;
+        let names = frames_figure(
+            &model,
+            &split,
+            a.figure_frames,
+            ecfg.frame_statistics,
+            &figure,
+        )?;
         println!("frames.png shows {}", names.join(", "));
+    }
+    if !skipped.is_empty() {
+        let names: Vec<String> = skipped.iter().map(|f| f.name.clone()).collect();
+        println!("{}", skipped_summary(&names, &a.out.join("scores.json")));
     }
     println!(
         "median forward {:.1} ms/frame; wrote {}",
@@ -294,14 +370,20 @@ pub struct PredictArgs {
     /// At most this many frames (0 = all).
     #[arg(long, default_value_t = 0)]
     pub max_frames: usize,
+    /// Normalise each frame with its own batch-norm statistics (default: as the checkpoint's
+    /// training run validated).
+    #[arg(long)]
+    pub frame_statistics: Option<bool>,
     #[arg(long)]
     pub out: PathBuf,
 }
 
 pub fn run_predict(a: &PredictArgs) -> Result<()> {
+    writable_folder(&a.out)?;
     let (model, cfg) = load_trained(&a.checkpoint)?;
     let split = Source::open(&data_for(&cfg, &a.data), &a.split, false)?;
-    let s = predict_to_pngs(&model, &split, &a.out, a.max_frames)?;
+    let by_frame = a.frame_statistics.unwrap_or(cfg.frame_statistics);
+    let s = predict_to_pngs(&model, &split, &a.out, a.max_frames, by_frame)?;
     println!(
         "wrote {} frames to {}; median forward {:.1} ms/frame",
         s.frames,

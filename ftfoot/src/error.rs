@@ -32,12 +32,14 @@ pub enum Error {
         #[source]
         source: image::ImageError,
     },
-    /// A TOML config file that does not parse as a training config.
-    #[error("{} is not a valid config", path.display())]
+    /// A TOML config file that does not parse as a training config; `hint` may suggest the
+    /// key that was meant.
+    #[error("{} is not a valid config{hint}", path.display())]
     ConfigFile {
         path: PathBuf,
+        hint: String,
         #[source]
-        source: toml::de::Error,
+        source: Box<toml::de::Error>,
     },
     #[error("cannot write the config as TOML")]
     ConfigToml(#[from] toml::ser::Error),
@@ -48,11 +50,14 @@ pub enum Error {
     /// A configuration that cannot work.
     #[error("bad config: {0}")]
     Config(String),
+    /// A size or width the machine's memory cannot hold, refused before allocating.
+    #[error("too large: {0}")]
+    TooLarge(String),
     #[error("unknown variant {0:?}: GFL4, GUIDE4 or STANDARD4")]
     UnknownVariant(String),
     #[error("{term} became {value} at epoch {epoch}, step {step}; training stopped, the last good checkpoint is {checkpoint}")]
     NonFinite {
-        term: &'static str,
+        term: String,
         value: f64,
         epoch: usize,
         step: usize,

@@ -5,6 +5,7 @@ use autograd::{Float, Result, Tensor};
 
 /// Weights of the total loss `ss * L_ss + se * L_se + ce * L_ce + sn * L_sn`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
     pub ss: f64,
     pub se: f64,
@@ -27,6 +28,13 @@ impl LossWeights {
         ce: 1.0,
         sn: 1.0,
     };
+}
+
+/// The ORFD weights, so that a config's `[loss]` section may set only the terms it changes.
+impl Default for LossWeights {
+    fn default() -> Self {
+        LossWeights::ORFD
+    }
 }
 
 /// Weight of the unlabeled (negative) pixels in the footprint cross-entropy.

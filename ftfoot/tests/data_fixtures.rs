@@ -1,5 +1,5 @@
 //! Tiny hand-written datasets in both layouts, generated into temp dirs: round trips through
-//! the loaders, and every bad-input case giving its typed error or report entry.
+//! the loaders, and every bad-input case giving its typed error, named skip or report entry.
 
 mod data_support;
 
@@ -212,16 +212,58 @@ fn writers_and_readers_round_trip() {
 }
 
 #[test]
-fn rellis_bad_inputs_are_reported_or_typed_errors() {
+fn rellis_bad_inputs_are_typed_errors_skips_or_reported() {
     let dir = TempDir::new("rellis-bad");
     let seq = write_rellis(dir.path());
     let root = dir.path().join("Rellis-3D");
-    // An image without a scan, and a scan without an image.
-    gradient_rgb()
-        .save(seq.join("pylon_camera_node/frame000009-1581624659_750.jpg"))
-        .unwrap();
-    write_scan::<4>(&seq.join("os1_cloud_node_kitti_bin/000003.bin"), &[]).unwrap();
-    let report = RellisDataset::open(&root, rellis_config())
+    // An image without its scan is a bad frame naming the scan; skipping leaves it out.
+    let orphan = seq.join("pylon_camera_node/frame000009-1581624659_750.jpg");
+    gradient_rgb().save(&orphan).unwrap();
+    match RellisDataset::open(&root, rellis_config()) {
+        Err(DataError::Format(FormatError::Read { path, .. })) => {
+            assert!(path.ends_with("os1_cloud_node_kitti_bin/000009.bin"))
+        }
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
+    let mut skipping = rellis_config();
+    skipping.skip_bad_frames = true;
+    let dataset = RellisDataset::open(&root, skipping.clone()).unwrap();
+    assert_eq!(dataset.len(), 3);
+    let skipped = dataset.skipped_at_open();
+    assert_eq!(skipped.len(), 1);
+    assert_eq!(skipped[0].name, "00000_000009");
+    assert!(skipped[0].error.contains("000009.bin"), "{skipped:?}");
+    std::fs::remove_file(&orphan).unwrap();
+
+    // A scan without an image is normal for RELLIS and only reported, but it is a fourth
+    // scan for three poses: with footprints wanted, an error naming both counts.
+    let one_point = [LidarPoint {
+        x: 3.0,
+        y: 0.0,
+        z: -1.5,
+        intensity: 0.0,
+    }];
+    write_scan(
+        &seq.join("os1_cloud_node_kitti_bin/000003.bin"),
+        &records(&one_point),
+    )
+    .unwrap();
+    match RellisDataset::open(&root, skipping) {
+        Err(
+            e @ DataError::PoseCount {
+                poses: 3,
+                frames: 4,
+                ..
+            },
+        ) => assert!(
+            e.to_string().contains("poses.txt: 3 poses for 4 scans"),
+            "{e}"
+        ),
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
+    let mut no_footprints = rellis_config();
+    no_footprints.footprint = None;
+    let report = RellisDataset::open(&root, no_footprints)
         .unwrap()
         .report()
         .clone();
@@ -229,30 +271,9 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
         report
             .problems
             .iter()
-            .any(|p| matches!(p, Problem::MissingFile { frame, missing }
-        if frame == "00000_000009" && missing.ends_with("os1_cloud_node_kitti_bin/000009.bin"))),
-        "{report}"
-    );
-    assert!(
-        report
-            .problems
-            .iter()
             .any(|p| matches!(p, Problem::ScansWithoutImage { count: 1, .. })),
         "{report}"
     );
-    // Now 4 scans for 3 poses.
-    assert!(
-        report.problems.iter().any(|p| matches!(
-            p,
-            Problem::PoseCount {
-                poses: 3,
-                frames: 4,
-                ..
-            }
-        )),
-        "{report}"
-    );
-    assert_eq!(report.frames_with_poses, 0);
     std::fs::remove_file(seq.join("os1_cloud_node_kitti_bin/000003.bin")).unwrap();
 
     // A malformed pose line names file and line.
@@ -262,11 +283,12 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
         &seq.join("poses.txt"),
         format!("{}\n1 2 3\n{}\n", broken[0], broken[2]),
     );
-    let report = RellisDataset::open(&root, rellis_config())
-        .unwrap()
-        .report()
-        .clone();
-    assert!(report.problems.iter().any(|p| matches!(p, Problem::UnreadablePoses { error, .. } if error.contains("poses.txt:2:"))), "{report}");
+    match RellisDataset::open(&root, rellis_config()) {
+        Err(e @ DataError::Format(FormatError::Parse { line: 2, .. })) => {
+            assert!(e.to_string().contains("poses.txt:2:"), "{e}")
+        }
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
     write(&seq.join("poses.txt"), good_poses);
 
     // A truncated scan and a corrupt image are typed errors naming the file.
@@ -302,20 +324,14 @@ fn rellis_bad_inputs_are_reported_or_typed_errors() {
     assert_eq!(loaded, vec!["00000_000000".to_string()]);
     assert_eq!(loader.skipped().len(), 2);
 
-    // Unreadable calibration leaves the sequence out and says why.
+    // Unreadable calibration is an error naming file and line.
     write(&seq.join("camera_info.txt"), "2813.6 oops 969.2 624.0\n");
-    let dataset = RellisDataset::open(&root, rellis_config()).unwrap();
-    assert_eq!(dataset.len(), 0);
-    assert!(
-        dataset
-            .report()
-            .problems
-            .iter()
-            .any(|p| matches!(p, Problem::UnreadableCalibration { error, .. }
-        if error.contains("camera_info.txt:1:"))),
-        "{}",
-        dataset.report()
-    );
+    match RellisDataset::open(&root, rellis_config()) {
+        Err(e @ DataError::Format(FormatError::Parse { line: 1, .. })) => {
+            assert!(e.to_string().contains("camera_info.txt:1:"), "{e}")
+        }
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
     // A root without sequences is an error.
     assert!(matches!(
         RellisDataset::open(dir.path(), rellis_config()),
@@ -425,7 +441,7 @@ fn orfd_fixture_round_trip() {
 }
 
 #[test]
-fn orfd_bad_inputs_are_reported_or_typed_errors() {
+fn orfd_bad_inputs_are_typed_errors_skips_or_reported() {
     let dir = TempDir::new("orfd-bad");
     let split = write_orfd(dir.path());
     std::fs::remove_file(split.join("calib").join(format!("{}.txt", STAMPS[1]))).unwrap();
@@ -435,16 +451,27 @@ fn orfd_bad_inputs_are_reported_or_typed_errors() {
             .join(format!("{}_fillcolor.png", STAMPS[2])),
     )
     .unwrap();
-    let dataset = OrfdDataset::open(dir.path(), orfd_config()).unwrap();
-    let report = dataset.report();
+    // A missing calibration is a bad frame naming the file; skipping leaves the frame out.
+    match OrfdDataset::open(dir.path(), orfd_config()) {
+        Err(DataError::Format(FormatError::Read { path, .. })) => {
+            assert!(path.ends_with(format!("calib/{}.txt", STAMPS[1])))
+        }
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
+    let mut skipping = orfd_config();
+    skipping.skip_bad_frames = true;
+    let dataset = OrfdDataset::open(dir.path(), skipping.clone()).unwrap();
+    let skipped = dataset.skipped_at_open();
+    assert_eq!(skipped.len(), 1);
+    assert_eq!(skipped[0].name, STAMPS[1]);
     assert!(
-        report
-            .problems
-            .iter()
-            .any(|p| matches!(p, Problem::MissingFile { frame, missing }
-        if frame == STAMPS[1] && missing.ends_with(format!("calib/{}.txt", STAMPS[1])))),
-        "{report}"
+        skipped[0]
+            .error
+            .contains(&format!("calib/{}.txt", STAMPS[1])),
+        "{skipped:?}"
     );
+    // Missing ground truth is optional: reported, the frame kept.
+    let report = dataset.report();
     assert!(
         report
             .problems
@@ -470,22 +497,23 @@ fn orfd_bad_inputs_are_reported_or_typed_errors() {
         }
         other => panic!("{other:?}"),
     }
-    // A pose file with the wrong number of lines disables footprints and says so.
+    // A pose file with the wrong number of lines is an error naming both counts, also
+    // when skipping bad frames: it misplaces every footprint of its sequence.
     write(
         &dir.path()
             .join("ORFD-custom/training/pose/pose_16237214.csv"),
         "1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1\n",
     );
-    let dataset = OrfdDataset::open(dir.path(), orfd_config()).unwrap();
-    assert!(dataset.report().problems.iter().any(|p| matches!(
-        p,
-        Problem::PoseCount {
-            poses: 1,
-            frames: 3,
-            ..
-        }
-    )));
-    assert!(dataset.footprint(0).unwrap().is_none());
+    match OrfdDataset::open(dir.path(), skipping) {
+        Err(
+            e @ DataError::PoseCount {
+                poses: 1,
+                frames: 3,
+                ..
+            },
+        ) => assert!(e.to_string().contains("pose_16237214.csv"), "{e}"),
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
     // A missing split is an error.
     let mut cfg = orfd_config();
     cfg.split = "validation".into();

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use data_support::{real_samples, TempDir};
 use ftfoot::data::preprocess::depth::project_depth;
-use ftfoot::data::{Collision, DepthImage, FrameSource, Problem, RellisConfig, RellisDataset};
+use ftfoot::data::{
+    Collision, DataError, DepthImage, FrameSource, Problem, RellisConfig, RellisDataset,
+};
 use ftfoot::formats::calib::orfd::read_orfd_calibration;
 use ftfoot::formats::calib::rellis::read_rellis_calibration;
 use ftfoot::formats::image::read_gray;
@@ -172,19 +174,17 @@ fn rellis_sample_loads_through_the_dataset_api() {
     link("camera_info.txt", &seq.join("camera_info.txt"));
     link("transforms.yaml", &seq.join("transforms.yaml"));
 
+    // The sample has no poses.txt: footprints cannot be made, which is an error naming it.
     let mut cfg = RellisConfig::reference();
     cfg.sample.flip_probability = 0.0;
+    match RellisDataset::open(&root.path().join("Rellis-3D"), cfg.clone()) {
+        Err(DataError::MissingPoses { path }) => assert!(path.ends_with("00000/poses.txt")),
+        other => panic!("{:?}", other.map(|d| d.len())),
+    }
+    cfg.footprint = None;
     let dataset = RellisDataset::open(&root.path().join("Rellis-3D"), cfg).unwrap();
     assert_eq!(dataset.len(), 1);
-    assert!(
-        dataset
-            .report()
-            .problems
-            .iter()
-            .any(|p| matches!(p, Problem::MissingPoses { .. })),
-        "{}",
-        dataset.report()
-    );
+    assert!(dataset.report().is_clean(), "{}", dataset.report());
     let sample = dataset.load_sample(0, false, 0).unwrap();
     assert_eq!(sample.name, "00000_000104");
     assert_eq!((sample.height, sample.width), (360, 640));

@@ -8,8 +8,10 @@
 //! code.
 //!
 //! Saving writes a temporary file in the same folder and renames it over the target, so a
-//! crash never leaves a half-written checkpoint. Loading checks every name, shape and dtype
-//! first and reports every problem at once; the module is only changed if all is well.
+//! crash never leaves a half-written checkpoint ([`remove_interrupted_saves`] clears what a
+//! kill leaves). Neither side accepts a NaN or an infinity: saving refuses them, and loading
+//! checks every name, shape, dtype and value first and reports every problem at once; the
+//! module is only changed if all is well.
 
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
@@ -99,8 +101,8 @@ pub fn save<T: Float, M: Serialize>(
     let mut tensors: Vec<(String, Raw)> = Vec::new();
     for (name, entry) in module.state_entries() {
         let raw = match entry {
-            Entry::Param(p) => raw_float(&p.value()),
-            Entry::Buffer(b) => raw_float(&b.value()),
+            Entry::Param(p) => raw_finite(path, &name, &p.value())?,
+            Entry::Buffer(b) => raw_finite(path, &name, &b.value())?,
             Entry::Counter(c) => Raw {
                 dtype: Dtype::I64,
                 shape: vec![],
@@ -124,7 +126,8 @@ pub fn save<T: Float, M: Serialize>(
                     continue; // SGD without momentum keeps no buffer
                 }
                 let t = Tensor::from_vec(values.clone(), &p.shape())?;
-                tensors.push((format!("{OPTIMIZER_PREFIX}{name}/{slot}"), raw_float(&t)));
+                let key = format!("{OPTIMIZER_PREFIX}{name}/{slot}");
+                tensors.push((key.clone(), raw_finite(path, &key, &t)?));
             }
         }
         let h = OptimizerHeader {
@@ -140,16 +143,60 @@ pub fn save<T: Float, M: Serialize>(
     write_atomically(path, &bytes)
 }
 
+/// The tensor's bytes, or an error naming it if it holds a NaN or an infinity: a checkpoint
+/// is only ever written with values a later load accepts.
+fn raw_finite<T: Float>(path: &Path, name: &str, t: &Tensor<T>) -> Result<Raw> {
+    match first_non_finite(t.data()) {
+        Some((i, v)) => Err(Error::file(
+            path,
+            format!("not written: {name} holds {v} at index {i}"),
+        )),
+        None => Ok(raw_float(t)),
+    }
+}
+
+fn first_non_finite<T: Float>(values: &[T]) -> Option<(usize, f64)> {
+    values
+        .iter()
+        .position(|v| !v.is_finite())
+        .map(|i| (i, values[i].to_f64()))
+}
+
+/// The name of the temporary file a save of `name` writes before renaming it.
+fn temporary_name(name: &str) -> String {
+    format!(".{name}.tmp{}", std::process::id())
+}
+
+/// Removes what interrupted saves (a kill, a full disk) left in `dir`: files named like
+/// [`temporary_name`]'s for any process. Returns the files removed.
+pub fn remove_interrupted_saves(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(removed); // nothing there yet
+    };
+    for entry in entries {
+        let path = entry.map_err(|e| Error::file(dir, e.to_string()))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        let interrupted = name.is_some_and(|n| {
+            n.starts_with('.')
+                && n.rsplit_once(".tmp").is_some_and(|(_, pid)| {
+                    !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+                })
+        });
+        if interrupted {
+            std::fs::remove_file(&path).map_err(|e| Error::file(&path, e.to_string()))?;
+            removed.push(path);
+        }
+    }
+    Ok(removed)
+}
+
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let io = |e: std::io::Error| Error::file(path, e.to_string());
     let name = path
         .file_name()
         .ok_or_else(|| Error::file(path, "not a file path"))?;
-    let tmp = path.with_file_name(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = path.with_file_name(temporary_name(&name.to_string_lossy()));
     let mut f = std::fs::File::create(&tmp).map_err(io)?;
     f.write_all(bytes).map_err(io)?;
     f.sync_all().map_err(io)?;
@@ -375,6 +422,9 @@ fn read_float<T: Float>(
             .collect(),
         other => return Err(format!("dtype: {name} is {other:?}, expected F32 or F64")),
     };
+    if let Some((i, v)) = first_non_finite(&values) {
+        return Err(format!("not finite: {name} holds {v} at index {i}"));
+    }
     Tensor::from_vec(values, shape).map_err(|e| format!("{name}: {e}"))
 }
 

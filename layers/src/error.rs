@@ -13,8 +13,9 @@ pub enum Error {
         module: &'static str,
         message: String,
     },
-    /// A checkpoint whose entries do not match the module: every problem is listed.
-    #[error("{path}: checkpoint does not match the module:\n{}", .problems.join("\n"))]
+    /// A checkpoint whose entries do not match the module: every problem is kept, the
+    /// message shows the first few.
+    #[error("{path}: cannot load the checkpoint into the module:\n{}", summarise(.problems))]
     CheckpointMismatch {
         path: PathBuf,
         problems: Vec<String>,
@@ -38,6 +39,21 @@ pub enum Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// The first problems, one per line, and how many more there are.
+fn summarise(problems: &[String]) -> String {
+    const SHOWN: usize = 8;
+    let mut text = problems
+        .iter()
+        .take(SHOWN)
+        .map(|p| format!("  {p}"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    if problems.len() > SHOWN {
+        text.push_str(&format!("\n  ... and {} more", problems.len() - SHOWN));
+    }
+    text
+}
 
 impl Error {
     /// A configuration error of `module` (also for modules built on this crate).

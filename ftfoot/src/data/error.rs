@@ -24,6 +24,22 @@ pub enum DataError {
     /// A geometric quantity that cannot be used (a singular pose, a camera behind the scene).
     #[error("{context}: {message}")]
     Geometry { context: String, message: String },
+    /// Footprints are wanted but a sequence has no pose file to make them from.
+    #[error("{path}: no pose file; footprints need one pose per frame (or switch footprints off)")]
+    MissingPoses { path: PathBuf },
+    /// A pose file whose lines do not pair one to one with the sequence's frames (line k is
+    /// the pose of frame k, so any difference misplaces every footprint after it).
+    #[error("{path}: {poses} poses for {frames} {frame_kind} (one line per {}, in order){}",
+        frame_kind.trim_end_matches('s'), missing_note(.first_missing))]
+    PoseCount {
+        path: PathBuf,
+        poses: usize,
+        frames: usize,
+        /// What a pose line pairs with: "scans" (RELLIS) or "images" (ORFD).
+        frame_kind: &'static str,
+        /// The first file missing from an otherwise numbered sequence, when there is one.
+        first_missing: Option<PathBuf>,
+    },
     /// The dataset root does not have the expected layout.
     #[error("{path}: {message}")]
     Layout { path: PathBuf, message: String },
@@ -43,6 +59,13 @@ impl DataError {
             source,
         }
     }
+}
+
+fn missing_note(first_missing: &Option<PathBuf>) -> String {
+    first_missing
+        .as_ref()
+        .map(|p| format!("; {} is missing", p.display()))
+        .unwrap_or_default()
 }
 
 /// Result alias of the data module.

@@ -75,7 +75,7 @@ impl Default for LoaderConfig {
 }
 
 /// A frame that failed to load and was skipped.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SkippedFrame {
     pub name: String,
     pub error: String,
@@ -173,7 +173,13 @@ impl<S: FrameSource> EpochLoader<S> {
             if let Some(result) = self.ready.remove(&position) {
                 break result;
             }
-            let (p, r) = self.receiver.recv().expect("the loader holds a sender");
+            // On a pool worker, run queued loads here rather than block: with one worker
+            // (RAYON_NUM_THREADS=1) the loads would otherwise wait for this very thread.
+            let (p, r) = match self.receiver.try_recv() {
+                Ok(message) => message,
+                Err(_) if rayon::yield_now() == Some(rayon::Yield::Executed) => continue,
+                Err(_) => self.receiver.recv().expect("the loader holds a sender"),
+            };
             self.ready.insert(p, r);
         };
         self.next_yield += 1;

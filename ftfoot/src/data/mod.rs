@@ -4,7 +4,8 @@
 //!
 //! ```text
 //! let dataset = RellisDataset::open(root, RellisConfig::reference())?;   // or OrfdDataset
-//! print!("{}", dataset.report());                // what is present and what is missing
+//! print!("{}", dataset.report());                // what is odd or optional but absent
+//! dataset.skipped_at_open();                     // bad frames left out (`skip_bad_frames`)
 //! let loader = EpochLoader::new(Arc::new(dataset), &LoaderConfig::default(), epoch);
 //! for sample in loader { let sample = sample?; /* rgbd (4,H,W), normals (3,H,W), ... */ }
 //! ```
@@ -16,7 +17,8 @@
 //!   `normal_file`, `normal_image` (PCA normals, their `.npy` cache and the splatted per-pixel
 //!   target), `resize` (Pillow-exact bilinear/bicubic resizing).
 //! - `datasets/`: `rellis`, `rellis_files`, `orfd`, `report`, `cache`: the two dataset
-//!   layouts, their scan report and the `-custom` cache of preprocessed files.
+//!   layouts, their scan report (and the rule for what is an error, a skipped frame or only
+//!   reported) and the `-custom` cache of preprocessed files.
 //! - `mask`: binary per-pixel labels (footprints, free space).
 //! - `sample`: frame data -> training sample (resize, crop, scaling, flip).
 //! - `loader`: seeded epochs with parallel prefetch.

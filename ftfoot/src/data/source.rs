@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 use nalgebra::Vector3;
 
 use crate::data::preprocess::normals::{NormalConfig, NormalPoint};
-use crate::data::{FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample};
+use crate::data::{
+    FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample, SkippedFrame,
+};
 
 /// Which layout a dataset root holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -33,7 +35,7 @@ pub enum FootprintHeights {
 
 /// Where the data is and how it becomes samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DataConfig {
     pub layout: DatasetLayout,
     pub root: PathBuf,
@@ -45,7 +47,10 @@ pub struct DataConfig {
     pub width: usize,
     /// Use at most this many frames per split (0 = all).
     pub max_frames: usize,
-    /// Skip frames that fail to load and count them, instead of stopping.
+    /// Leave out frames whose files are missing or bad, when the dataset opens
+    /// ([`Source::skipped_at_open`]) and when they load, and list them, instead of stopping.
+    /// Problems of a whole sequence (no poses for footprints, poses that do not match) stay
+    /// errors.
     pub skip_bad_frames: bool,
     /// Negate the horizontal normal component of flipped samples (the reference does not).
     pub negate_flipped_normals: bool,
@@ -89,6 +94,7 @@ impl Source {
                 c.sample.negate_flipped_normals = cfg.negate_flipped_normals;
                 c.sample.flip_probability = if training { 0.5 } else { 0.0 };
                 c.max_frames = max;
+                c.skip_bad_frames = cfg.skip_bad_frames;
                 if let (FootprintHeights::Poses, Some(f)) =
                     (cfg.footprint_heights, c.footprint.as_mut())
                 {
@@ -108,15 +114,27 @@ impl Source {
                 c.sample.width = cfg.width;
                 c.sample.negate_flipped_normals = cfg.negate_flipped_normals;
                 c.sample.flip_probability = if training { 0.5 } else { 0.0 };
-                c.sequences = split
-                    .split(',')
-                    .map(str::trim)
-                    .filter(|s| !s.is_empty())
-                    .map(String::from)
-                    .collect();
+                c.sequences = rellis_sequences(split).map(String::from).collect();
                 c.max_frames = max;
+                c.skip_bad_frames = cfg.skip_bad_frames;
                 Ok(Source::Rellis(RellisDataset::open(&cfg.root, c)?))
             }
+        }
+    }
+
+    /// Opens an optional split (validation) for evaluation: `None` when the dataset has no
+    /// such split, an error when it has one that cannot be opened.
+    pub fn open_if_present(cfg: &DataConfig, split: &str) -> crate::data::Result<Option<Source>> {
+        let present = match cfg.layout {
+            DatasetLayout::Orfd => OrfdDataset::has_split(&cfg.root, split),
+            DatasetLayout::Rellis => {
+                let mut sequences = rellis_sequences(split).peekable();
+                sequences.peek().is_some() && sequences.all(|s| cfg.root.join(s).is_dir())
+            }
+        };
+        match present {
+            true => Source::open(cfg, split, false).map(Some),
+            false => Ok(None),
         }
     }
 
@@ -124,6 +142,15 @@ impl Source {
         match self {
             Source::Orfd(d) => d.root(),
             Source::Rellis(d) => d.root(),
+        }
+    }
+
+    /// Frames left out while opening because a file they need is missing or bad (only with
+    /// `skip_bad_frames`), each with an error that names the file.
+    pub fn skipped_at_open(&self) -> &[SkippedFrame] {
+        match self {
+            Source::Orfd(d) => d.skipped_at_open(),
+            Source::Rellis(d) => d.skipped_at_open(),
         }
     }
 
@@ -183,4 +210,9 @@ impl FrameSource for Source {
             Source::Rellis(d) => d.load_sample(index, flip, seed),
         }
     }
+}
+
+/// The sequences of a RELLIS split: its comma-separated names.
+fn rellis_sequences(split: &str) -> impl Iterator<Item = &str> {
+    split.split(',').map(str::trim).filter(|s| !s.is_empty())
 }

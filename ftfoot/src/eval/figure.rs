@@ -7,28 +7,31 @@ use std::path::Path;
 
 use autograd::{Tape, Tensor};
 use image::{Rgb, RgbImage};
-use layers::Module;
 
 use crate::data::{FrameSource, Sample};
 use crate::error::{Error, Result};
+use crate::eval::normalisation::Normalisation;
 use crate::eval::run::traversable_probability;
 use crate::model::FtFoot;
 
 const GAP: u32 = 4;
 
-/// Writes the figure of `count` frames spread evenly over `split` to `path`; returns the names
-/// of the frames shown, top to bottom.
+/// Writes the figure of `count` frames spread evenly over `split` to `path`, each predicted
+/// with the batch-norm statistics `frame_statistics` selects (as they are scored); returns the
+/// names of the frames shown, top to bottom.
 pub fn frames_figure(
     model: &FtFoot<f32>,
     split: &dyn FrameSource,
     count: usize,
+    frame_statistics: bool,
     path: &Path,
 ) -> Result<Vec<String>> {
     let n = split.len();
     let picks: Vec<usize> = (0..count.min(n))
         .map(|k| (2 * k + 1) * n / (2 * count))
         .collect();
-    model.eval();
+    let normalisation = Normalisation::new(model);
+    normalisation.by_frame(frame_statistics)?;
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
     let mut rows = Vec::new();
@@ -38,7 +41,7 @@ pub fn frames_figure(
         let p = traversable_probability(&model.forward(&tape, &rgbd)?.trav, (s.height, s.width))?;
         rows.push((s, p));
     }
-    model.train();
+    drop(normalisation);
     let Some((first, _)) = rows.first() else {
         return Ok(Vec::new());
     };

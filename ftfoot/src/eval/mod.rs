@@ -3,6 +3,7 @@
 pub mod figure;
 pub mod geometry;
 pub mod metrics;
+pub mod normalisation;
 pub mod plot;
 pub mod predict;
 pub mod row_prior;

@@ -6,10 +6,10 @@ use std::time::Instant;
 
 use autograd::{Tape, Tensor};
 use image::{GrayImage, Luma, Rgb, RgbImage};
-use layers::Module;
 
 use crate::data::{FrameSource, Sample};
 use crate::error::{Error, Result};
+use crate::eval::normalisation::Normalisation;
 use crate::eval::run::traversable_probability;
 use crate::model::FtFoot;
 
@@ -20,15 +20,18 @@ pub struct PredictSummary {
 }
 
 /// Writes `<out>/<frame>_trav.png` and `<out>/<frame>_overlay.png` for every frame of `split`
-/// (at most `max_frames` if non-zero).
+/// (at most `max_frames` if non-zero), with the batch-norm statistics `frame_statistics`
+/// selects.
 pub fn predict_to_pngs(
     model: &FtFoot<f32>,
     split: &dyn FrameSource,
     out: &Path,
     max_frames: usize,
+    frame_statistics: bool,
 ) -> Result<PredictSummary> {
     std::fs::create_dir_all(out).map_err(Error::io("create", out))?;
-    model.eval();
+    let normalisation = Normalisation::new(model);
+    normalisation.by_frame(frame_statistics)?;
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
     let n = if max_frames == 0 {

@@ -10,13 +10,13 @@ use std::time::Instant;
 
 use autograd::{Float, Tape, Tensor};
 use indicatif::ProgressBar;
-use layers::{Buffer, Entry, Module};
 use serde::Serialize;
 
-use crate::data::{FrameSource, Mask, Sample, Source};
-use crate::error::Result;
+use crate::data::{FrameSource, Mask, Sample, SkippedFrame, Source};
+use crate::error::{Error, Result};
 use crate::eval::geometry::slope_plane;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
+use crate::eval::normalisation::Normalisation;
 use crate::eval::row_prior::RowPrior;
 use crate::model::FtFoot;
 
@@ -37,6 +37,8 @@ pub struct EvalConfig {
     /// frames as different as sky-filled and grass-filled views, can turn a good checkpoint
     /// into one that calls almost nothing traversable. The other normalisation is scored too.
     pub frame_statistics: bool,
+    /// Leave out (and list) frames that fail to load instead of stopping.
+    pub skip_bad_frames: bool,
 }
 
 impl Default for EvalConfig {
@@ -47,6 +49,7 @@ impl Default for EvalConfig {
             max_slope_deg: 25.0,
             baselines: true,
             frame_statistics: false,
+            skip_bad_frames: false,
         }
     }
 }
@@ -117,6 +120,8 @@ pub struct EvalReport {
     pub dependence: InputDependence,
     /// `None` when [`EvalConfig::baselines`] is off.
     pub baselines: Option<Baselines>,
+    /// Frames that failed to load and were left out (`skip_bad_frames`).
+    pub skipped: Vec<SkippedFrame>,
     /// Median model forward time per frame, after one warm-up frame.
     pub median_forward_ms: f64,
 }
@@ -129,36 +134,6 @@ pub fn traversable_probability<T: Float>(
     let p = trav.softmax(1)?.narrow(1, 1, 1)?;
     let up = p.resize_bilinear((h, w), true)?;
     Ok(up.data().iter().map(|v| v.to_f64() as f32).collect())
-}
-
-/// The running batch-norm statistics of a model, to put back: a train-mode forward (each
-/// frame's own statistics) updates them.
-type Saved<'a> = Vec<(&'a Buffer<f32>, Tensor<f32>)>;
-
-fn save_running_statistics(model: &FtFoot<f32>) -> Saved<'_> {
-    model
-        .state_entries()
-        .into_iter()
-        .filter_map(|(_, e)| match e {
-            Entry::Buffer(b) => Some((b, b.value())),
-            _ => None,
-        })
-        .collect()
-}
-
-/// Switches the batch norms between each frame's own statistics (`true`: train mode with
-/// dropout off) and the running ones (`false`), which are first put back from `saved`.
-fn normalise_by_frame(model: &FtFoot<f32>, by_frame: bool, saved: &Saved) -> Result<()> {
-    if by_frame {
-        model.train();
-        Module::<f32>::eval(model.dropout());
-        return Ok(());
-    }
-    for (buffer, value) in saved {
-        buffer.set(value.clone())?;
-    }
-    model.eval();
-    Ok(())
 }
 
 /// Running per-pixel moments of P(traversable), and its distance to the all-zero input's.
@@ -208,14 +183,40 @@ impl Spread {
 }
 
 /// Scores `model` (in evaluation mode, no gradients) on every frame of `split` that has
-/// freespace ground truth.
+/// freespace ground truth. A split without any such frame, or a threshold outside [0, 1], is
+/// an error. The model leaves in training mode with its running statistics as they came,
+/// whether or not the evaluation succeeded.
 pub fn evaluate(
     model: &FtFoot<f32>,
     split: &Source,
     cfg: &EvalConfig,
     quiet: bool,
 ) -> Result<EvalReport> {
-    let saved = save_running_statistics(model);
+    if !(0.0..=1.0).contains(&cfg.threshold) {
+        return Err(Error::Config(format!(
+            "the threshold must be in [0, 1], got {}",
+            cfg.threshold
+        )));
+    }
+    let report = score_frames(&Normalisation::new(model), model, split, cfg, quiet)?;
+    if report.frames == 0 {
+        return Err(Error::Config(format!(
+            "no frame with freespace ground truth to score under {} ({} frames, {} skipped)",
+            split.root().display(),
+            split.len(),
+            report.skipped.len()
+        )));
+    }
+    Ok(report)
+}
+
+fn score_frames(
+    normalisation: &Normalisation,
+    model: &FtFoot<f32>,
+    split: &Source,
+    cfg: &EvalConfig,
+    quiet: bool,
+) -> Result<EvalReport> {
     let tape = Tape::<f32>::new();
     let _no_grad = tape.no_grad();
     let mut model_tally = Tally::default();
@@ -231,10 +232,20 @@ pub fn evaluate(
     } else {
         ProgressBar::new(split.len() as u64)
     };
-    let mut frames = 0;
+    let (mut frames, mut skipped) = (0, Vec::new());
     for i in 0..split.len() {
         bar.inc(1);
-        let sample = split.load_sample(i, false, 0)?;
+        let sample = match split.load_sample(i, false, 0) {
+            Ok(sample) => sample,
+            Err(error) if cfg.skip_bad_frames => {
+                skipped.push(SkippedFrame {
+                    name: split.frame_name(i),
+                    error: error.to_string(),
+                });
+                continue;
+            }
+            Err(error) => return Err(error.into()),
+        };
         let Some(truth) = sample.freespace.as_ref() else {
             continue;
         };
@@ -246,11 +257,11 @@ pub fn evaluate(
         };
         let rgbd = Tensor::from_vec(sample.rgbd.clone(), &[1, 4, sample.height, sample.width])?;
         // The other normalisation first, then the headline's for everything else.
-        normalise_by_frame(model, !cfg.frame_statistics, &saved)?;
+        normalisation.by_frame(!cfg.frame_statistics)?;
         let other = traversable_probability(&model.forward(&tape, &rgbd)?.trav, size)?;
         let other: Vec<bool> = other.iter().map(|&p| p as f64 > cfg.threshold).collect();
         other_tally.add(&truth_px, &other, &ground);
-        normalise_by_frame(model, cfg.frame_statistics, &saved)?;
+        normalisation.by_frame(cfg.frame_statistics)?;
         if zero.is_none() {
             let blank = Tensor::zeros(&[1, 4, sample.height, sample.width]);
             zero = Some(traversable_probability(
@@ -281,8 +292,6 @@ pub fn evaluate(
         frames += 1;
     }
     bar.finish_and_clear();
-    normalise_by_frame(model, false, &saved)?;
-    model.train();
     if times.len() > 1 {
         times.remove(0);
     }
@@ -307,6 +316,7 @@ pub fn evaluate(
         dependence: spread.result(),
         baselines,
         median_forward_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
+        skipped,
     })
 }
 

@@ -13,6 +13,9 @@ pub enum FormatError {
         #[source]
         source: std::io::Error,
     },
+    /// A dataset file of zero bytes: never data, always a failed copy or write.
+    #[error("{path}: empty file (0 bytes)")]
+    Empty { path: PathBuf },
     /// A file or folder could not be created or written.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -51,7 +54,8 @@ pub enum FormatError {
     /// A key that a calibration file must hold is absent.
     #[error("{path}: missing `{key}`")]
     MissingKey { path: PathBuf, key: String },
-    /// A file that parses but describes something unusable (a singular camera pose).
+    /// A file that parses but describes something unusable (a singular camera pose, a scan
+    /// point at NaN).
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
     /// A binary point cloud whose length is not a whole number of points.

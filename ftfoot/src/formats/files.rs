@@ -26,12 +26,33 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
         .map_err(|e| FormatError::write(path, e))
 }
 
-/// Reads the whole of `path`.
+/// Reads the whole of `path`; a zero-byte file is an error (see [`check_not_empty`]).
 pub fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| FormatError::read(path, e))
+    let bytes = std::fs::read(path).map_err(|e| FormatError::read(path, e))?;
+    not_empty(path, bytes.len() as u64)?;
+    Ok(bytes)
 }
 
-/// Reads the whole of `path` as text.
+/// Reads the whole of `path` as text; a zero-byte file is an error.
 pub fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| FormatError::read(path, e))
+    let text = std::fs::read_to_string(path).map_err(|e| FormatError::read(path, e))?;
+    not_empty(path, text.len() as u64)?;
+    Ok(text)
+}
+
+/// Checks, without reading it, that `path` exists and is not empty. No dataset file is
+/// legitimately zero bytes, so an empty one is an error rather than "no points" or "no
+/// poses".
+pub fn check_not_empty(path: &Path) -> Result<()> {
+    let meta = std::fs::metadata(path).map_err(|e| FormatError::read(path, e))?;
+    not_empty(path, meta.len())
+}
+
+fn not_empty(path: &Path, bytes: u64) -> Result<()> {
+    match bytes {
+        0 => Err(FormatError::Empty {
+            path: path.to_path_buf(),
+        }),
+        _ => Ok(()),
+    }
 }

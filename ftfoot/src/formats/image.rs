@@ -9,7 +9,7 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder};
 
 use super::error::{FormatError, Result};
-use super::files::create_file;
+use super::files::{check_not_empty, create_file};
 
 /// An interleaved 8-bit image (`channels` values per pixel, row-major).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -61,6 +61,7 @@ impl ImageU8 {
 }
 
 fn open(path: &Path) -> Result<image::DynamicImage> {
+    check_not_empty(path)?;
     let reader = image::ImageReader::open(path).map_err(|e| FormatError::read(path, e))?;
     let reader = reader
         .with_guessed_format()
@@ -73,6 +74,7 @@ fn open(path: &Path) -> Result<image::DynamicImage> {
 
 /// The size (height, width) of an image, read from its header only.
 pub fn image_size(path: &Path) -> Result<(usize, usize)> {
+    check_not_empty(path)?;
     let (w, h) = image::image_dimensions(path).map_err(|source| FormatError::Decode {
         path: path.to_path_buf(),
         source,

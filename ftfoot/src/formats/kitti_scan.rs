@@ -28,8 +28,13 @@ impl LidarPoint {
     }
 }
 
+/// No LiDAR return is farther than this, metres (the Ouster's range is 120 m): anything beyond
+/// is a corrupt record, and it would otherwise project to a valid-looking pixel.
+pub const MAX_COORDINATE_M: f32 = 1e4;
+
 /// Reads a `.bin` scan with `values_per_point` float32 values per point (4 or more; the first
-/// four are x, y, z, intensity). A length that is not a whole number of points is an error.
+/// four are x, y, z, intensity). An empty file, a length that is not a whole number of points
+/// or a point that is not finite or beyond [`MAX_COORDINATE_M`] is an error.
 pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>> {
     assert!(
         values_per_point >= 4,
@@ -52,7 +57,7 @@ pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>
             chunk[4 * i + 3],
         ])
     };
-    Ok(bytes
+    let points: Vec<LidarPoint> = bytes
         .chunks_exact(point_bytes)
         .map(|c| LidarPoint {
             x: value(c, 0),
@@ -60,7 +65,26 @@ pub fn read_scan(path: &Path, values_per_point: usize) -> Result<Vec<LidarPoint>
             z: value(c, 2),
             intensity: value(c, 3),
         })
-        .collect())
+        .collect();
+    let plausible = |v: f32| v.is_finite() && v.abs() <= MAX_COORDINATE_M;
+    if let Some(i) = points
+        .iter()
+        .position(|p| !(plausible(p.x) && plausible(p.y) && plausible(p.z)))
+    {
+        let p = points[i];
+        return Err(FormatError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "point {} of {} is at ({:?}, {:?}, {:?}): coordinates must be finite and within {MAX_COORDINATE_M} m",
+                i + 1,
+                points.len(),
+                p.x,
+                p.y,
+                p.z
+            ),
+        });
+    }
+    Ok(points)
 }
 
 /// Writes a `.bin` scan of `N`-value records (4 for RELLIS, 5 for ORFD).

@@ -44,6 +44,9 @@ pub enum PoseDigits {
     Decimals(usize),
 }
 
+/// Poses whose determinant is smaller than this in magnitude are rejected as singular.
+pub const MIN_POSE_DETERMINANT: f64 = 1e-6;
+
 /// Reads a KITTI-style `poses.txt`; line k is the pose of scan k. Blank lines are skipped.
 pub fn read_kitti_poses(path: &Path) -> Result<Vec<Matrix4<f64>>> {
     parse_poses(&read_text(path)?, path, PoseFormat::Kitti)
@@ -54,7 +57,8 @@ pub fn read_csv_poses(path: &Path) -> Result<Vec<Matrix4<f64>>> {
     parse_poses(&read_text(path)?, path, PoseFormat::Csv)
 }
 
-/// Parses pose text in the given format; a malformed line is an error naming its number.
+/// Parses pose text in the given format; a malformed line or a singular pose is an error
+/// naming its (1-based) line.
 pub fn parse_poses(text: &str, path: &Path, format: PoseFormat) -> Result<Vec<Matrix4<f64>>> {
     let mut poses = Vec::new();
     for (index, line) in text.lines().enumerate() {
@@ -88,7 +92,17 @@ pub fn parse_poses(text: &str, path: &Path, format: PoseFormat) -> Result<Vec<Ma
         if format == PoseFormat::Kitti {
             values[12..].copy_from_slice(&[0.0, 0.0, 0.0, 1.0]);
         }
-        poses.push(Matrix4::from_row_slice(&values));
+        let pose = Matrix4::from_row_slice(&values);
+        // Footprints invert every pose. A rigid pose has determinant 1 (SLAM drift moves it
+        // by far less than this bound), so anything near 0 is a corrupt line, not a pose.
+        if pose.determinant().abs() < MIN_POSE_DETERMINANT {
+            return Err(FormatError::parse(
+                path,
+                line_no,
+                "singular pose (not invertible)",
+            ));
+        }
+        poses.push(pose);
     }
     Ok(poses)
 }
@@ -177,6 +191,17 @@ mod tests {
         assert!(err.to_string().starts_with("poses.txt:2:"), "{err}");
         let text = "1 0 0 0 0 1 0 0 0 0 1 nan\n";
         let err = parse_poses(text, Path::new("poses.txt"), PoseFormat::Kitti).unwrap_err();
+        assert!(matches!(err, FormatError::Parse { line: 1, .. }), "{err}");
+    }
+
+    #[test]
+    fn singular_pose_names_its_line() {
+        let text = "1 0 0 0 0 1 0 0 0 0 1 0\n\n1 0 0 5 0 1 0 0 0 0 0 0\n";
+        let err = parse_poses(text, Path::new("poses.txt"), PoseFormat::Kitti).unwrap_err();
+        assert!(matches!(err, FormatError::Parse { line: 3, .. }), "{err}");
+        assert!(err.to_string().contains("singular"), "{err}");
+        let text = "1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,0\n";
+        let err = parse_poses(text, Path::new("p.csv"), PoseFormat::Csv).unwrap_err();
         assert!(matches!(err, FormatError::Parse { line: 1, .. }), "{err}");
     }
 }

@@ -28,7 +28,7 @@ impl Variant {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ModelConfig {
     pub variant: Variant,
     /// Base channel count (`bc`); 4 in every reference model. Stages use 2, 4, 8 and 16 x bc.

@@ -1,8 +1,8 @@
 //! The FtFoot network: extraction encoder-decoder and surface-normal head, fusion network with
 //! guide filter layers, footprint supervision module (random walk) and head.
 //!
-//! For a (B, 4, H, W) RGB-D input (any size of at least 32 x 32; the decoder crops handle odd
-//! sizes) the outputs are `feat` (B, 16 bc, h, w), `sn` (B, 3, 2 ceil(H/2), 2 ceil(W/2)) and
+//! For a (B, 4, H, W) RGB-D input (any size of at least [`MIN_SIDE`] on each side; the decoder
+//! crops handle odd sizes) the outputs are `feat` (B, 16 bc, h, w), `sn` (B, 3, 2 ceil(H/2), 2 ceil(W/2)) and
 //! `trav` (B, 2, h, w) with h = 2 ceil(H/16), w = 2 ceil(W/16): 46 x 80 for 360 x 640.
 
 pub mod config;
@@ -10,6 +10,7 @@ pub mod extraction;
 pub mod fsm;
 pub mod fusion;
 pub mod fusion_kind;
+pub mod memory;
 
 use autograd::{Float, Tape, Tensor};
 use layers::{Entry, Init, Module};
@@ -20,6 +21,10 @@ pub use fusion_kind::FusionKind;
 use extraction::Extraction;
 use fsm::Fsm;
 use fusion::FusionNet;
+
+/// The smallest input height and width: at 32 the deepest level is 1 x 1, and a batch norm
+/// normalising one frame by its own statistics needs more than one value per channel.
+pub const MIN_SIDE: usize = 33;
 
 /// Everything one forward produces.
 pub struct Output<T: Float> {
@@ -71,14 +76,11 @@ impl<T: Float> FtFoot<T> {
 
     /// One forward pass; parameters are recorded on `tape` (use `tape.no_grad()` for none).
     pub fn forward(&self, tape: &Tape<T>, rgbd: &Tensor<T>) -> layers::Result<Output<T>> {
-        if rgbd.rank() != 4 || rgbd.shape()[1] != 4 || rgbd.shape()[2] < 32 || rgbd.shape()[3] < 32
-        {
+        let s = rgbd.shape();
+        if rgbd.rank() != 4 || s[1] != 4 || s[2] < MIN_SIDE || s[3] < MIN_SIDE {
             return Err(layers::Error::config(
                 "FtFoot",
-                format!(
-                    "input {:?} is not (B, 4, H, W) with H, W >= 32",
-                    rgbd.shape()
-                ),
+                format!("input {s:?} is not (B, 4, H, W) with H, W >= {MIN_SIDE}"),
             ));
         }
         let e = self.extraction.forward(tape, rgbd)?;

@@ -1,16 +1,17 @@
 //! What a training run is told: every key of its TOML config and the reference's defaults.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::data::DataConfig;
 use crate::error::{Error, Result};
 use crate::loss::LossWeights;
-use crate::model::ModelConfig;
+use crate::model::{memory, ModelConfig, MIN_SIDE};
+use crate::train::selfsup::{crop_size, min_input_size};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
     pub lr: f64,
     pub weight_decay: f64,
@@ -32,7 +33,7 @@ impl Default for OptimConfig {
 
 /// Everything a training run is told; printed at the start and saved beside its outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     pub data: DataConfig,
     pub model: ModelConfig,
@@ -49,11 +50,18 @@ pub struct TrainConfig {
     pub out: PathBuf,
     /// Log the gradient norm of every top-level module at every step.
     pub log_gradient_norms: bool,
-    /// Continue from `<out>/last.safetensors` if it exists.
+    /// Continue from `<out>/last.safetensors` (an error if there is none).
     pub resume: bool,
+    /// Replace a run already in `out` (its files are removed first); without it, and without
+    /// `resume`, such a folder is refused.
+    pub force: bool,
     /// Validate (and so choose `model_best`) with each frame's own batch-norm statistics
     /// rather than the running ones the reference uses (see `EvalConfig::frame_statistics`).
     pub frame_statistics: bool,
+    /// Before each epoch's checkpoint, replace the running batch-norm statistics by those of
+    /// this many training frames (`train::recalibrate`); 0 keeps the momentum average, as the
+    /// reference does.
+    pub recalibrate_batch_norm_frames: usize,
 }
 
 impl Default for TrainConfig {
@@ -71,28 +79,161 @@ impl Default for TrainConfig {
             out: PathBuf::from("runs/train"),
             log_gradient_norms: false,
             resume: false,
+            force: false,
             frame_statistics: false,
+            recalibrate_batch_norm_frames: 0,
         }
     }
 }
 
 impl TrainConfig {
+    /// Reads a TOML config: keys it leaves out keep their defaults, a key that is not one of
+    /// the config's is an error that suggests the nearest one (a typo must not silently run
+    /// with the default).
+    pub fn from_toml_file(path: &Path) -> Result<TrainConfig> {
+        let text = std::fs::read_to_string(path).map_err(Error::io("read", path))?;
+        toml::from_str(&text).map_err(|source| Error::ConfigFile {
+            path: path.to_path_buf(),
+            hint: nearest_key_hint(source.message()),
+            source: Box::new(source),
+        })
+    }
+
+    /// Refuses, naming the key, every setting that cannot work, before anything is
+    /// allocated or written: sizes the model or the machine cannot take, and rates, weights
+    /// and budgets that are negative or not numbers.
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: &str| Err(Error::Config(m.into()));
+        let bad = |m: String| Err(Error::Config(m));
         if self.batch_size == 0 {
-            return bad("batch_size must be at least 1");
+            return bad("batch_size must be at least 1".into());
         }
-        if self.data.height < 32 || self.data.width < 32 {
-            return bad("data.height and data.width must be at least 32");
+        if self.epochs == 0 {
+            return bad("epochs must be at least 1".into());
         }
-        if self.optim.lr.is_nan() || self.optim.lr <= 0.0 {
-            return bad("optim.lr must be positive");
+        let (min_h, min_w) = min_input_size();
+        let (h, w) = (self.data.height, self.data.width);
+        if h < min_h || w < min_w {
+            let (rows, cols) = crop_size(h, w);
+            return bad(format!(
+                "data.height x data.width {h} x {w} is too small: the model needs {MIN_SIDE} x \
+                 {MIN_SIDE} after the self-supervision crop ({rows} rows, {cols} columns), so \
+                 at least {min_h} x {min_w}"
+            ));
         }
-        Ok(())
+        let m = &self.model;
+        if m.base_channels == 0 {
+            return bad("model.base_channels must be at least 1".into());
+        }
+        if !(0.0..1.0).contains(&m.dropout) {
+            return bad(format!(
+                "model.dropout must be in [0, 1), got {}",
+                m.dropout
+            ));
+        }
+        let positive = [
+            ("optim.lr", self.optim.lr),
+            ("optim.gamma", self.optim.gamma),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{key} must be a positive number, got {v}"));
+            }
+        }
+        let l = &self.loss;
+        let non_negative = [
+            ("optim.weight_decay", self.optim.weight_decay),
+            ("time_budget_minutes", self.time_budget_minutes),
+            ("loss.ss", l.ss),
+            ("loss.se", l.se),
+            ("loss.ce", l.ce),
+            ("loss.sn", l.sn),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{key} must be a number >= 0, got {v}"));
+            }
+        }
+        if l.ss + l.se + l.ce + l.sn == 0.0 {
+            return bad("every loss weight is 0: nothing would be learned".into());
+        }
+        memory::check_fits(&self.model, self.batch_size, h, w, true).map_err(Error::TooLarge)
     }
 
     /// The wall time after which the run stops, if it has a budget.
     pub fn time_budget_seconds(&self) -> Option<f64> {
         (self.time_budget_minutes > 0.0).then_some(self.time_budget_minutes * 60.0)
+    }
+}
+
+/// "; did you mean `x`?" for serde's "unknown field `y`, expected one of `a`, `b`" (the
+/// nearest by edit distance), else nothing.
+fn nearest_key_hint(message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return String::new();
+    };
+    let Some((unknown, expected)) = rest.split_once('`') else {
+        return String::new();
+    };
+    expected
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .min_by_key(|candidate| edit_distance(unknown, candidate))
+        .map_or(String::new(), |best| format!("; did you mean `{best}`?"))
+}
+
+/// Levenshtein distance over characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_nearest_key_is_suggested() {
+        let hint = nearest_key_hint(
+            "unknown field `skip_bad_frame`, expected one of `layout`, `root`, `skip_bad_frames`",
+        );
+        assert_eq!(hint, "; did you mean `skip_bad_frames`?");
+        assert_eq!(nearest_key_hint("invalid type: string"), "");
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "abc"), 3);
+    }
+
+    #[test]
+    fn the_smallest_accepted_size_trains_and_one_less_is_refused() {
+        let (h, w) = min_input_size();
+        let at = |height, width| TrainConfig {
+            data: DataConfig {
+                height,
+                width,
+                ..DataConfig::default()
+            },
+            ..TrainConfig::default()
+        };
+        assert!(at(h, w).validate().is_ok());
+        for (height, width) in [(h - 1, w), (h, w - 1)] {
+            let e = at(height, width).validate().unwrap_err().to_string();
+            assert!(e.contains(&format!("at least {h} x {w}")), "{e}");
+        }
+        // Both sides of the cropped copy reach the model's minimum exactly.
+        let (rows, cols) = crop_size(h, w);
+        assert!(h - rows >= MIN_SIDE && w - cols >= MIN_SIDE);
+        assert!((h - 1) - crop_size(h - 1, w).0 < MIN_SIDE);
     }
 }

@@ -17,7 +17,37 @@ pub struct JsonlLog {
 }
 
 impl JsonlLog {
-    /// Appends to `path` (a resumed run continues its log).
+    /// For a run resumed after `steps` optimizer steps and `epochs` epochs: first drops the
+    /// records of what the checkpoint does not hold (steps logged after it, numbered from 1, and
+    /// a torn last line from a kill), so that no (epoch, step) is logged twice, then appends.
+    pub fn open_resumed(path: &Path, steps: u64, epochs: u64) -> Result<Self> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(Error::io("read", path)(e)),
+        };
+        let kept: String = text
+            .lines()
+            .filter(|line| {
+                let Ok(record) = serde_json::from_str::<serde_json::Value>(line) else {
+                    return false;
+                };
+                let number = |key: &str| record[key].as_u64();
+                match record["kind"].as_str() {
+                    Some("step") => number("step").is_some_and(|s| s <= steps),
+                    Some("epoch") => number("epoch").is_some_and(|e| e < epochs),
+                    _ => true,
+                }
+            })
+            .map(|line| format!("{line}\n"))
+            .collect();
+        let tmp = path.with_extension("jsonl.tmp");
+        std::fs::write(&tmp, kept).map_err(Error::io("write", &tmp))?;
+        std::fs::rename(&tmp, path).map_err(Error::io("replace", path))?;
+        Self::open(path)
+    }
+
+    /// Appends to `path`.
     pub fn open(path: &Path) -> Result<Self> {
         let f = std::fs::OpenOptions::new()
             .create(true)

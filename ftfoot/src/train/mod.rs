@@ -11,6 +11,7 @@ pub mod batch;
 pub mod checkpointing;
 pub mod config;
 pub mod log;
+pub mod recalibrate;
 pub mod selection;
 pub mod selfsup;
 pub mod step;

@@ -5,6 +5,8 @@
 use autograd::{Float, Result, Tensor};
 use rand::Rng;
 
+use crate::model::MIN_SIDE;
+
 /// Which copy of the input the second forward sees.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum Transform {
@@ -18,6 +20,26 @@ pub enum Transform {
     },
 }
 
+/// The rows and columns the crop cuts: 20 and 40 at 360 x 640, scaled with the input size.
+pub fn crop_size(height: usize, width: usize) -> (usize, usize) {
+    let scaled =
+        |side: usize, cut: f64, at: f64| ((side as f64 * cut / at).round() as usize).max(1);
+    (scaled(height, 20.0, 360.0), scaled(width, 40.0, 640.0))
+}
+
+/// The smallest input (height, width) whose cropped copy the model still takes.
+pub fn min_input_size() -> (usize, usize) {
+    let smallest = |cut: &dyn Fn(usize) -> usize| {
+        (MIN_SIDE..)
+            .find(|&s| s >= MIN_SIDE + cut(s))
+            .unwrap_or(usize::MAX)
+    };
+    (
+        smallest(&|s| crop_size(s, s).0),
+        smallest(&|s| crop_size(s, s).1),
+    )
+}
+
 impl Transform {
     /// Draws as the reference does: flip or crop with equal odds, the corner by quartile. The
     /// crop is 20 rows and 40 columns at 360 x 640, scaled with the input size.
@@ -27,8 +49,7 @@ impl Transform {
         if kind == 1 {
             return Transform::Flip;
         }
-        let rows = ((height as f64 * 20.0 / 360.0).round() as usize).max(1);
-        let cols = ((width as f64 * 40.0 / 640.0).round() as usize).max(1);
+        let (rows, cols) = crop_size(height, width);
         Transform::Crop {
             corner: (crop_type * 4.0).floor().min(3.0) as u8,
             rows,

@@ -13,14 +13,15 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use serde_json::json;
 
-use crate::data::{EpochLoader, FrameSource, LoaderConfig, Source};
+use crate::data::{EpochLoader, FrameSource, LoaderConfig, SkippedFrame, Source};
 use crate::error::{Error, Result};
 use crate::eval::run::{evaluate, EvalConfig};
 use crate::model::FtFoot;
 use crate::train::batch::Batch;
-use crate::train::checkpointing::{self, Checkpoints, RunState};
+use crate::train::checkpointing::{self, Checkpoints, RunState, SKIPPED_FRAMES_FILE};
 use crate::train::config::TrainConfig;
 use crate::train::log::{self, JsonlLog};
+use crate::train::recalibrate::recalibrate_batch_norm;
 use crate::train::selection::SelectionMetric;
 use crate::train::selfsup::Transform;
 use crate::train::step::{step_losses, LossValues, StepInput};
@@ -33,7 +34,9 @@ pub struct TrainSummary {
     pub best_metric: Option<f64>,
     pub metric: SelectionMetric,
     pub seconds: f64,
-    pub skipped_frames: usize,
+    /// Frames left out as bad (`skip_bad_frames`): split and frame, also written to
+    /// `<out>/skipped_frames.txt`.
+    pub skipped_frames: Vec<(String, SkippedFrame)>,
 }
 
 /// Trains as configured; `quiet` hides the progress bars (tests).
@@ -62,6 +65,15 @@ pub fn train(cfg: &TrainConfig, quiet: bool) -> Result<TrainSummary> {
     })
 }
 
+/// The first parameter holding a NaN or an infinity, and that value.
+fn first_non_finite_parameter(model: &FtFoot<f32>) -> Option<(String, f64)> {
+    model.named_parameters().into_iter().find_map(|(name, p)| {
+        let value = p.value();
+        let bad = value.data().iter().find(|v| !v.is_finite())?;
+        Some((name, *bad as f64))
+    })
+}
+
 /// A run in progress.
 struct Trainer<'a> {
     cfg: &'a TrainConfig,
@@ -79,7 +91,7 @@ struct Trainer<'a> {
     step: u64,
     best: Option<f64>,
     epochs_done: usize,
-    skipped: usize,
+    skipped: Vec<(String, SkippedFrame)>,
 }
 
 /// The summed losses of an epoch's steps.
@@ -117,22 +129,30 @@ struct Stepped {
 }
 
 impl<'a> Trainer<'a> {
-    /// Writes the config beside the outputs, opens the data, builds the model and optimizer,
-    /// and continues from `last.safetensors` if the config says to resume and it exists.
+    /// Checks everything first (the output folder, the data, the model, the checkpoint to
+    /// resume from), then writes the config beside the outputs: a run that cannot start
+    /// changes nothing on disk.
     fn new(cfg: &'a TrainConfig, quiet: bool) -> Result<Self> {
-        std::fs::create_dir_all(&cfg.out).map_err(Error::io("create", &cfg.out))?;
-        let cfg_path = cfg.out.join("config.toml");
-        let text = toml::to_string_pretty(cfg)?;
-        std::fs::write(&cfg_path, text).map_err(Error::io("write", &cfg_path))?;
-
+        let checkpoints = Checkpoints::new(&cfg.out);
+        checkpoints.prepare(cfg.resume, cfg.force)?;
         let train_set = Arc::new(Source::open(&cfg.data, &cfg.data.train_split, true)?);
         if train_set.is_empty() {
             return Err(Error::Config(format!(
-                "no training frames with footprints under {}",
-                train_set.root().display()
+                "no training frames with footprints under {} (split {:?})",
+                train_set.root().display(),
+                cfg.data.train_split
             )));
         }
-        let val_set = Source::open(&cfg.data, &cfg.data.val_split, false).ok();
+        let val_set = Source::open_if_present(&cfg.data, &cfg.data.val_split)?;
+        let mut skipped = Vec::new();
+        for (split, set) in [
+            (&cfg.data.train_split, Some(&*train_set)),
+            (&cfg.data.val_split, val_set.as_ref()),
+        ] {
+            for frame in set.map_or(&[][..], |s| s.skipped_at_open()) {
+                skipped.push((split.clone(), frame.clone()));
+            }
+        }
 
         let model = FtFoot::<f32>::new(cfg.model)?;
         let mut optimizer = Optimizer::no_decay_for_1d(
@@ -141,19 +161,38 @@ impl<'a> Trainer<'a> {
             cfg.optim.lr,
             cfg.optim.weight_decay,
         )?;
-        let checkpoints = Checkpoints::new(&cfg.out);
         let last = checkpoints.last();
         let (mut epochs_done, mut step, mut best) = (0, 0, None);
-        if cfg.resume && last.exists() {
-            let state = checkpointing::resume(&last, &model, &mut optimizer)?;
+        let mut resume_note = None;
+        if cfg.resume {
+            let (state, note) = checkpointing::resume(&last, cfg, &model, &mut optimizer)?;
             (epochs_done, step, best) = (state.epoch as usize, state.step, state.best_metric);
             eprintln!(
                 "resumed from {} at epoch {epochs_done}, step {step}",
                 last.display()
             );
+            if let Some(note) = &note {
+                eprintln!("resume: {note}");
+            }
+            resume_note = Some(json!({
+                "kind": "resume", "epoch": epochs_done, "step": step, "from": last,
+                "lr": cfg.optim.lr, "weight_decay": cfg.optim.weight_decay, "note": note,
+            }));
         }
-        let log = JsonlLog::open(&cfg.out.join("log.jsonl"))?;
-        Ok(Trainer {
+
+        let cfg_path = cfg.out.join("config.toml");
+        std::fs::create_dir_all(&cfg.out).map_err(Error::io("create", &cfg.out))?;
+        let text = toml::to_string_pretty(cfg)?;
+        std::fs::write(&cfg_path, text).map_err(Error::io("write", &cfg_path))?;
+        let log_path = cfg.out.join("log.jsonl");
+        let mut log = match cfg.resume {
+            true => JsonlLog::open_resumed(&log_path, step, epochs_done as u64)?,
+            false => JsonlLog::open(&log_path)?,
+        };
+        if let Some(record) = resume_note {
+            log.write(&record)?;
+        }
+        let mut trainer = Trainer {
             cfg,
             quiet,
             metric: SelectionMetric::for_validation(val_set.as_ref()),
@@ -171,8 +210,34 @@ impl<'a> Trainer<'a> {
             step,
             best,
             epochs_done,
-            skipped: 0,
-        })
+            skipped: Vec::new(),
+        };
+        trainer.record_skipped(skipped)?;
+        Ok(trainer)
+    }
+
+    /// Adds frames skipped as bad to the run's report file (split, frame, what failed).
+    fn record_skipped(&mut self, frames: Vec<(String, SkippedFrame)>) -> Result<()> {
+        if frames.is_empty() {
+            return Ok(());
+        }
+        let path = self.cfg.out.join(SKIPPED_FRAMES_FILE);
+        let mut text = String::new();
+        for (split, f) in &frames {
+            text.push_str(&format!(
+                "{split}\t{}\t{}\n",
+                f.name,
+                f.error.replace('\n', " ")
+            ));
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(Error::io("open", &path))?;
+        std::io::Write::write_all(&mut file, text.as_bytes()).map_err(Error::io("write", &path))?;
+        self.skipped.extend(frames);
+        Ok(())
     }
 
     /// One epoch of steps (at most `max_steps_per_epoch`); also true if `out_of_time` stopped
@@ -241,7 +306,13 @@ impl<'a> Trainer<'a> {
             }
         }
         bar.finish_and_clear();
-        self.skipped += loader.skipped().len();
+        let split = &cfg.data.train_split;
+        let skipped = loader
+            .skipped()
+            .iter()
+            .map(|f| (split.clone(), f.clone()))
+            .collect();
+        self.record_skipped(skipped)?;
         self.epochs_done = epoch + 1;
         Ok((sums, stopped))
     }
@@ -262,18 +333,8 @@ impl<'a> Trainer<'a> {
         };
         let (terms, _) = step_losses(&self.model, &self.tape, &input, transform)?;
         if let Some(term) = terms.first_non_finite() {
-            let last = self.checkpoints.last();
-            return Err(Error::NonFinite {
-                term,
-                value: terms.values(&cfg.loss).map_or(f64::NAN, |v| v.total),
-                epoch,
-                step: step_in_epoch,
-                checkpoint: if last.exists() {
-                    last.display().to_string()
-                } else {
-                    "none (no epoch finished)".into()
-                },
-            });
+            let value = terms.values(&cfg.loss).map_or(f64::NAN, |v| v.total);
+            return Err(self.non_finite(term.into(), value, epoch, step_in_epoch));
         }
         let values = terms.values(&cfg.loss)?;
         let total = terms.total(&cfg.loss)?;
@@ -282,6 +343,12 @@ impl<'a> Trainer<'a> {
             .log_gradient_norms
             .then(|| log::gradient_norms(&self.model, &grads));
         self.optimizer.step(&self.model, &grads)?;
+        // A step can turn the weights non-finite with a finite loss (a huge gradient): caught
+        // here, before any checkpoint could hold them.
+        if let Some((name, value)) = first_non_finite_parameter(&self.model) {
+            let term = format!("parameter {name} after the optimizer step");
+            return Err(self.non_finite(term, value, epoch, step_in_epoch));
+        }
         self.step += 1;
         Ok(Stepped {
             values,
@@ -290,8 +357,38 @@ impl<'a> Trainer<'a> {
         })
     }
 
-    /// Validation, the epoch's checkpoints (epoch, last, and best) and its log line.
+    /// The error that stops a run whose loss or weights became non-finite.
+    fn non_finite(&self, term: String, value: f64, epoch: usize, step: usize) -> Error {
+        let last = self.checkpoints.last();
+        Error::NonFinite {
+            term,
+            value,
+            epoch,
+            step,
+            checkpoint: if last.exists() {
+                last.display().to_string()
+            } else {
+                "none (no epoch finished)".into()
+            },
+        }
+    }
+
+    /// The epoch's checkpoints (`epoch_<n>` and `last` first, so that a failing validation
+    /// loses no training), validation, `model_best` if it improved, and the epoch's log line.
     fn finish_epoch(&mut self, epoch: usize, sums: &EpochSums) -> Result<()> {
+        let frames = self.cfg.recalibrate_batch_norm_frames;
+        if frames > 0 {
+            recalibrate_batch_norm(&self.model, &*self.train_set, frames)?;
+        }
+        let mut state = RunState {
+            epoch: epoch as u64 + 1,
+            step: self.step,
+            dropout_calls: self.model.dropout().calls(),
+            best_metric: self.best,
+            config: self.cfg.clone(),
+        };
+        self.checkpoints
+            .save_epoch(&self.model, &self.optimizer, &state)?;
         // Validation IoU, with the ground-only IoU and the prediction's spread across frames
         // beside it, so that a collapse to a positional prior shows while it happens.
         let (value, validation) = match (&self.val_set, self.metric) {
@@ -299,9 +396,17 @@ impl<'a> Trainer<'a> {
                 let cfg = EvalConfig {
                     baselines: false,
                     frame_statistics: self.cfg.frame_statistics,
+                    skip_bad_frames: self.cfg.data.skip_bad_frames,
                     ..EvalConfig::default()
                 };
                 let report = evaluate(&self.model, val, &cfg, self.quiet)?;
+                let split = &self.cfg.data.val_split;
+                let skipped = report
+                    .skipped
+                    .iter()
+                    .map(|f| (split.clone(), f.clone()))
+                    .collect();
+                self.record_skipped(skipped)?;
                 let record = json!({
                     "iou": report.scores.iou, "ground_iou": report.ground_scores.iou,
                     "frame_statistics": self.cfg.frame_statistics,
@@ -313,19 +418,13 @@ impl<'a> Trainer<'a> {
             }
             _ => (sums.mean(sums.sum.total), None),
         };
-        let improved = self.metric.improves(value, self.best);
-        if improved {
+        if self.metric.improves(value, self.best) {
             self.best = Some(value);
+            state.best_metric = self.best;
+            self.checkpoints.save_best(&self.model, &state)?;
+            self.checkpoints
+                .save_last(&self.model, &self.optimizer, &state)?;
         }
-        let state = RunState {
-            epoch: epoch as u64 + 1,
-            step: self.step,
-            dropout_calls: self.model.dropout().calls(),
-            best_metric: self.best,
-            config: self.cfg.clone(),
-        };
-        self.checkpoints
-            .save_epoch(&self.model, &self.optimizer, &state, improved)?;
         let (s, mean) = (&sums.sum, |v: f64| sums.mean(v));
         self.log.write(&json!({
             "kind": "epoch", "epoch": epoch, "steps": sums.steps,

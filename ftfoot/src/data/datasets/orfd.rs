@@ -15,9 +15,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::cache::{Cache, CacheKey};
-use super::report::{Problem, ScanReport};
+use super::report::{bad_frame, keep_good_frames, Problem, ScanReport};
 use crate::data::error::{DataError, Result};
-use crate::data::loader::FrameSource;
+use crate::data::loader::{FrameSource, SkippedFrame};
 use crate::data::mask::Mask;
 use crate::data::preprocess::footprint::{footprint_mask_with_depth, FootprintConfig};
 use crate::data::preprocess::normal_file::{read_normals_npy, write_normals_npy};
@@ -50,6 +50,9 @@ pub struct OrfdConfig {
     /// Where preprocessed files go; `None` means `<root>/ORFD-custom`.
     pub cache_dir: Option<PathBuf>,
     pub use_cache: bool,
+    /// Leave out (and list) frames whose files are missing or bad instead of failing.
+    #[serde(default)]
+    pub skip_bad_frames: bool,
 }
 
 impl OrfdConfig {
@@ -67,6 +70,7 @@ impl OrfdConfig {
             max_frames: None,
             cache_dir: None,
             use_cache: true,
+            skip_bad_frames: false,
         }
     }
 }
@@ -82,7 +86,8 @@ pub struct OrfdFrame {
     pub depth: PathBuf,
     pub calib: PathBuf,
     pub ground_truth: Option<PathBuf>,
-    /// (pose group, line in its pose file), when the group's poses match its frames.
+    /// (pose group, line in its pose file); `None` when footprints are off or the group has
+    /// no pose file.
     pub pose: Option<(usize, usize)>,
 }
 
@@ -92,42 +97,44 @@ pub struct OrfdDataset {
     cfg: OrfdConfig,
     frames: Vec<OrfdFrame>,
     poses: Vec<Vec<Matrix4<f64>>>,
+    /// `ORFD-custom/<split>/pose`, where the pose files are.
+    pose_dir: PathBuf,
     cache: Cache,
     report: ScanReport,
+    skipped: Vec<SkippedFrame>,
 }
 
 impl OrfdDataset {
-    /// Scans `<root>/Final_Dataset/<split>` (or `<root>/<split>/<sequence>`). Problems with
-    /// single frames go into the report; a missing split folder is an error.
+    /// Whether `root` holds the split's folder at all (an optional split may be absent).
+    pub fn has_split(root: &Path, split: &str) -> bool {
+        split_folders(root, split).is_ok()
+    }
+
+    /// Scans `<root>/Final_Dataset/<split>` (or `<root>/<split>/<sequence>`) and checks every
+    /// frame's files: image, depth and calibration present and readable (headers, and the
+    /// calibration parsed and checked). A frame is named by its image or its calibration
+    /// file, so a frame that lost either is still found. Errors: a missing split folder, and
+    /// with footprints wanted a pose file that does not parse or does not match its frames.
+    /// A bad frame is an error too, unless `cfg.skip_bad_frames`: then it is left out and
+    /// listed in [`OrfdDataset::skipped_at_open`]. A missing ground-truth image or pose file
+    /// (ORFD ships no poses) is only reported; training refuses the latter
+    /// ([`OrfdDataset::retain_frames_with_footprint`]).
     pub fn open(root: &Path, cfg: OrfdConfig) -> Result<Self> {
         let folders = split_folders(root, &cfg.split)?;
         let mut report = ScanReport {
             root: root.to_path_buf(),
             ..ScanReport::default()
         };
-        // (sequence key, timestamp, folder), in natural order within each folder.
+        let mut skipped = Vec::new();
+        // (sequence key, timestamp, folder), in natural order within each folder. Every
+        // frame counts, bad or not: line i of a pose file is its key's i-th frame.
         let mut names = Vec::new();
         for (sequence, dir) in &folders {
-            let image_dir = dir.join("image_data");
-            let mut stems = Vec::new();
-            for entry in std::fs::read_dir(&image_dir).map_err(|e| DataError::io(&image_dir, e))? {
-                let path = entry.map_err(|e| DataError::io(&image_dir, e))?.path();
-                let stem = path
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or("")
-                    .to_string();
-                if path.extension().is_some_and(|e| e == "png")
-                    && stem.len() >= 8
-                    && stem.bytes().all(|b| b.is_ascii_digit())
-                {
-                    stems.push(stem);
-                } else {
-                    report.problems.push(Problem::UnexpectedName { path });
-                }
-            }
+            let mut stems = frame_stems(&dir.join("image_data"), "png", &mut report)?;
+            stems.extend(frame_stems(&dir.join("calib"), "txt", &mut report)?);
             // Natural order of digit strings: shorter first, then lexicographic.
             stems.sort_by(|a, b| a.len().cmp(&b.len()).then(a.cmp(b)));
+            stems.dedup();
             for ts in stems {
                 let key = sequence.clone().unwrap_or_else(|| ts[..8].to_string());
                 names.push((key, ts, dir.clone()));
@@ -143,17 +150,6 @@ impl OrfdDataset {
         );
         let mut frames = Vec::new();
         for (key, ts, dir) in &names {
-            let files = [
-                dir.join(&cfg.depth_folder).join(format!("{ts}.png")),
-                dir.join("calib").join(format!("{ts}.txt")),
-            ];
-            if let Some(missing) = files.iter().find(|p| !p.is_file()) {
-                report.problems.push(Problem::MissingFile {
-                    frame: ts.clone(),
-                    missing: missing.clone(),
-                });
-                continue;
-            }
             let gt = dir.join("gt_image").join(format!("{ts}_fillcolor.png"));
             let ground_truth = if gt.is_file() {
                 Some(gt)
@@ -164,19 +160,19 @@ impl OrfdDataset {
                 });
                 None
             };
-            let [depth, calib] = files;
             frames.push(OrfdFrame {
                 timestamp: ts.clone(),
                 sequence: key.clone(),
                 image: dir.join("image_data").join(format!("{ts}.png")),
-                depth,
-                calib,
+                depth: dir.join(&cfg.depth_folder).join(format!("{ts}.png")),
+                calib: dir.join("calib").join(format!("{ts}.txt")),
                 ground_truth,
                 pose: None,
             });
         }
+        let pose_dir = custom.join("pose");
         let poses = match cfg.footprint {
-            Some(_) => Self::attach_poses(&names, &mut frames, &custom.join("pose"), &mut report),
+            Some(_) => Self::attach_poses(&names, &mut frames, &pose_dir, &mut report)?,
             None => Vec::new(),
         };
         let mut frames: Vec<OrfdFrame> = frames
@@ -186,6 +182,22 @@ impl OrfdDataset {
         if let Some(max) = cfg.max_frames {
             frames.truncate(max);
         }
+        // Headers and a small text file per frame: what a bad frame would fail on at load.
+        let frames = keep_good_frames(
+            frames,
+            cfg.skip_bad_frames,
+            &mut skipped,
+            |f| f.timestamp.clone(),
+            |f| {
+                image_size(&f.image)?;
+                image_size(&f.depth)?;
+                read_orfd_calibration(&f.calib)?;
+                if let Some(gt) = &f.ground_truth {
+                    image_size(gt)?;
+                }
+                Ok(())
+            },
+        )?;
         report.frames = frames.len();
         report.frames_with_poses = frames.iter().filter(|f| f.pose.is_some()).count();
         Ok(OrfdDataset {
@@ -193,54 +205,62 @@ impl OrfdDataset {
             cfg,
             frames,
             poses,
+            pose_dir,
             cache,
             report,
+            skipped,
         })
     }
 
-    /// Reads one pose file per sequence key; line i belongs to the key's i-th image (every
-    /// image of the split counts, as the reference's pose estimation saw them all).
+    /// Reads one pose file per sequence key; line i belongs to the key's i-th frame (every
+    /// frame of the split counts, as the reference's pose estimation saw them all). A missing
+    /// file is reported (those frames get no footprint); one that does not parse or whose
+    /// line count differs from the key's frames is an error.
     fn attach_poses(
         names: &[(String, String, PathBuf)],
         frames: &mut [OrfdFrame],
         pose_dir: &Path,
         report: &mut ScanReport,
-    ) -> Vec<Vec<Matrix4<f64>>> {
+    ) -> Result<Vec<Vec<Matrix4<f64>>>> {
         let mut groups: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
         for (key, ts, _) in names {
             groups.entry(key).or_default().push(ts);
         }
         let mut poses = Vec::new();
         for (key, members) in groups {
-            let path = pose_dir.join(format!("pose_{key}.csv"));
+            let path = pose_file(pose_dir, key);
             if !path.is_file() {
                 report.problems.push(Problem::MissingPoses { path });
                 continue;
             }
-            match read_csv_poses(&path) {
-                Ok(p) if p.len() == members.len() => {
-                    for frame in frames.iter_mut() {
-                        if frame.sequence != key {
-                            continue;
-                        }
-                        if let Some(line) = members.iter().position(|m| *m == frame.timestamp) {
-                            frame.pose = Some((poses.len(), line));
-                        }
-                    }
-                    poses.push(p);
-                }
-                Ok(p) => report.problems.push(Problem::PoseCount {
+            let p = read_csv_poses(&path)?;
+            if p.len() != members.len() {
+                return Err(DataError::PoseCount {
                     path,
                     poses: p.len(),
                     frames: members.len(),
-                }),
-                Err(e) => report.problems.push(Problem::UnreadablePoses {
-                    path,
-                    error: e.to_string(),
-                }),
+                    frame_kind: "images",
+                    first_missing: None,
+                });
             }
+            for frame in frames.iter_mut() {
+                if frame.sequence != key {
+                    continue;
+                }
+                if let Some(line) = members.iter().position(|m| *m == frame.timestamp) {
+                    frame.pose = Some((poses.len(), line));
+                }
+            }
+            poses.push(p);
         }
-        poses
+        Ok(poses)
+    }
+
+    /// Frames left out while opening (or while [`OrfdDataset::retain_frames_with_footprint`]
+    /// computed footprints) because a file they need is missing or bad, each with its error;
+    /// only with `skip_bad_frames`, otherwise the first bad frame is an error.
+    pub fn skipped_at_open(&self) -> &[SkippedFrame] {
+        &self.skipped
     }
 
     pub fn root(&self) -> &Path {
@@ -392,12 +412,32 @@ impl OrfdDataset {
 
     /// Keeps only frames with a non-empty footprint, as the reference's training and
     /// validation lists do (computing and caching every footprint, in parallel). Returns how
-    /// many frames were dropped.
+    /// many frames were dropped. A frame whose sequence has no pose file is an error (it
+    /// would silently leave training); a footprint that fails is a bad frame (an error, or
+    /// skipped and listed with `skip_bad_frames`).
     pub fn retain_frames_with_footprint(&mut self) -> Result<usize> {
-        let keep = (0..self.frames.len())
+        if self.cfg.footprint.is_some() {
+            if let Some(frame) = self.frames.iter().find(|f| f.pose.is_none()) {
+                return Err(DataError::MissingPoses {
+                    path: pose_file(&self.pose_dir, &frame.sequence),
+                });
+            }
+        }
+        let footprints = (0..self.frames.len())
             .into_par_iter()
             .map(|i| Ok(self.footprint(i)?.is_some_and(|m| m.count() > 0)))
-            .collect::<Result<Vec<bool>>>()?;
+            .collect::<Vec<Result<bool>>>();
+        let mut keep = Vec::with_capacity(footprints.len());
+        for (frame, footprint) in self.frames.iter().zip(footprints) {
+            keep.push(match footprint {
+                Ok(non_empty) => non_empty,
+                Err(e) => {
+                    let name = frame.timestamp.clone();
+                    bad_frame(self.cfg.skip_bad_frames, &mut self.skipped, name, e)?;
+                    false
+                }
+            });
+        }
         let before = self.frames.len();
         let mut flags = keep.into_iter();
         self.frames.retain(|_| flags.next().unwrap_or(false));
@@ -420,6 +460,33 @@ impl OrfdDataset {
             ground_region: truth.map(|t| t.1),
         })
     }
+}
+
+/// The pose file of a sequence key.
+fn pose_file(pose_dir: &Path, key: &str) -> PathBuf {
+    pose_dir.join(format!("pose_{key}.csv"))
+}
+
+/// The frame time stamps (file stems of 8 or more digits) of the `.ext` files in `dir`; other
+/// names go to the report. A missing folder has none (its frames then lack that file).
+fn frame_stems(dir: &Path, ext: &str, report: &mut ScanReport) -> Result<Vec<String>> {
+    let mut stems = Vec::new();
+    if !dir.is_dir() {
+        return Ok(stems);
+    }
+    for entry in std::fs::read_dir(dir).map_err(|e| DataError::io(dir, e))? {
+        let path = entry.map_err(|e| DataError::io(dir, e))?.path();
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        if path.extension().is_some_and(|e| e == ext)
+            && stem.len() >= 8
+            && stem.bytes().all(|b| b.is_ascii_digit())
+        {
+            stems.push(stem.to_string());
+        } else {
+            report.problems.push(Problem::UnexpectedName { path });
+        }
+    }
+    Ok(stems)
 }
 
 /// The folders of a split: the flat `Final_Dataset/<split>` (no sequence key of its own) or

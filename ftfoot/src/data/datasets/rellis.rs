@@ -11,11 +11,11 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::{Cache, CacheKey};
 use super::rellis_files::{
-    file_name, first_existing, list_dir, list_images, list_scans, read_poses,
+    file_name, first_existing, list_dir, list_images, list_scans, read_poses, scan_path,
 };
-use super::report::{Problem, ScanReport};
+use super::report::{bad_frame, keep_good_frames, Problem, ScanReport};
 use crate::data::error::{DataError, Result};
-use crate::data::loader::FrameSource;
+use crate::data::loader::{FrameSource, SkippedFrame};
 use crate::data::mask::Mask;
 use crate::data::preprocess::depth::{project_depth, Collision};
 use crate::data::preprocess::footprint::{footprint_mask_with_depth, FootprintConfig};
@@ -25,6 +25,7 @@ use crate::data::sample::{build_sample, FrameData, Sample, SampleConfig};
 use crate::formats::calib::rellis::read_rellis_calibration;
 use crate::formats::calib::Calibration;
 use crate::formats::depth_png::DepthImage;
+use crate::formats::files::check_not_empty;
 use crate::formats::image::{image_size, read_rgb};
 use crate::formats::kitti_scan::read_scan;
 use crate::formats::pinhole::project_homogeneous;
@@ -58,6 +59,9 @@ pub struct RellisConfig {
     pub cache_dir: Option<PathBuf>,
     /// Off: recompute everything on every load.
     pub use_cache: bool,
+    /// Leave out (and list) frames whose files are missing or bad instead of failing.
+    #[serde(default)]
+    pub skip_bad_frames: bool,
 }
 
 impl RellisConfig {
@@ -74,6 +78,7 @@ impl RellisConfig {
             max_frames: None,
             cache_dir: None,
             use_cache: true,
+            skip_bad_frames: false,
         }
     }
 }
@@ -81,7 +86,7 @@ impl RellisConfig {
 struct Sequence {
     name: String,
     calib: Calibration,
-    /// Poses whose count matches the scans, else `None` (reported).
+    /// One pose per scan; `None` when footprints are off.
     poses: Option<Vec<Matrix4<f64>>>,
     cache: Cache,
 }
@@ -103,17 +108,25 @@ pub struct RellisDataset {
     sequences: Vec<Sequence>,
     frames: Vec<RellisFrame>,
     report: ScanReport,
+    skipped: Vec<SkippedFrame>,
 }
 
 impl RellisDataset {
-    /// Scans `root` (the folder holding the sequence folders). Problems with single frames or
-    /// sequences go into [`RellisDataset::report`]; only an unreadable root or a requested
-    /// sequence that does not exist is an error.
+    /// Scans `root` (the folder holding the sequence folders) and checks every frame's files
+    /// (scan present and not empty, image header readable). Errors: an unreadable root, a
+    /// requested sequence that does not exist, a sequence without its scan or image folder or
+    /// with unreadable calibration, and, when footprints are wanted, a missing or unreadable
+    /// pose file or one whose lines do not match the scans. A bad frame (an image without its
+    /// scan, an empty scan, an unreadable image) is an error too, unless
+    /// `cfg.skip_bad_frames`: then it is left out and listed in
+    /// [`RellisDataset::skipped_at_open`]. Scans without images are normal for RELLIS and
+    /// only reported.
     pub fn open(root: &Path, cfg: RellisConfig) -> Result<Self> {
         let mut report = ScanReport {
             root: root.to_path_buf(),
             ..ScanReport::default()
         };
+        let mut skipped = Vec::new();
         let found: Vec<String> = list_dir(root)?
             .iter()
             .filter(|p| p.is_dir())
@@ -157,26 +170,13 @@ impl RellisDataset {
                 dir.join("transforms.yaml"),
                 calibration_tree.join(&name).join("transforms.yaml"),
             ]);
-            let calib = match read_rellis_calibration(&camera_info, &transforms) {
-                Ok(c) => c,
-                Err(e) => {
-                    report.problems.push(Problem::UnreadableCalibration {
-                        path: dir.clone(),
-                        error: e.to_string(),
-                    });
-                    continue;
-                }
-            };
-            let scans = list_scans(&dir, &name, &mut report)?;
-            let images = list_images(&dir, &name, &mut report)?;
+            // Calibration, scans and poses serve the whole sequence: no skipping them.
+            let calib = read_rellis_calibration(&camera_info, &transforms)?;
+            let scans = list_scans(&dir, &mut report)?;
+            let images = list_images(&dir, &mut report)?;
             let poses = match &cfg.footprint {
                 None => None,
-                Some(_) => read_poses(
-                    &dir,
-                    &calibration_tree.join(&name),
-                    scans.len(),
-                    &mut report,
-                ),
+                Some(_) => Some(read_poses(&dir, &calibration_tree.join(&name), &scans)?),
             };
             let window = match (cfg.reference_windows, name.parse::<usize>()) {
                 (true, Ok(i)) if i < REFERENCE_WINDOWS.len() => REFERENCE_WINDOWS[i],
@@ -198,14 +198,15 @@ impl RellisDataset {
                     None => without_image.push(scan.clone()),
                 }
             }
+            // An image without its scan is a frame that lost a file (the missing scan is
+            // named by the error).
             for (id, _) in &images {
-                if !scans.iter().any(|(s, _)| s == id) {
-                    report.problems.push(Problem::MissingFile {
-                        frame: format!("{name}_{id:06}"),
-                        missing: dir
-                            .join("os1_cloud_node_kitti_bin")
-                            .join(format!("{id:06}.bin")),
-                    });
+                if scans.iter().any(|(s, _)| s == id) {
+                    continue;
+                }
+                if let Err(e) = check_not_empty(&scan_path(&dir, *id)) {
+                    let frame = format!("{name}_{id:06}");
+                    bad_frame(cfg.skip_bad_frames, &mut skipped, frame, e.into())?;
                 }
             }
             if !without_image.is_empty() {
@@ -229,6 +230,19 @@ impl RellisDataset {
         if let Some(max) = cfg.max_frames {
             frames.truncate(max);
         }
+        // Only the selected frames are checked: a header read per image, a stat per scan.
+        // The scan's points are checked when it is read (it is 2 MB; its depth is cached).
+        let frames = keep_good_frames(
+            frames,
+            cfg.skip_bad_frames,
+            &mut skipped,
+            |f| format!("{}_{:06}", sequences[f.sequence].name, f.scan_id),
+            |f| {
+                check_not_empty(&f.scan)?;
+                image_size(&f.image)?;
+                Ok(())
+            },
+        )?;
         report.frames = frames.len();
         report.frames_with_poses = frames
             .iter()
@@ -240,7 +254,14 @@ impl RellisDataset {
             sequences,
             frames,
             report,
+            skipped,
         })
+    }
+
+    /// Frames left out while opening because a file they need is missing or bad (only with
+    /// `skip_bad_frames`; otherwise opening fails on the first), each with its error.
+    pub fn skipped_at_open(&self) -> &[SkippedFrame] {
+        &self.skipped
     }
 
     pub fn root(&self) -> &Path {

@@ -1,5 +1,6 @@
-//! Listing a RELLIS-3D sequence folder: its scans, camera images and poses, with every
-//! missing or odd file written to the scan report.
+//! Listing a RELLIS-3D sequence folder: its scans, camera images and poses. Odd file names go
+//! to the scan report; a missing folder or pose file, or poses that do not match the scans,
+//! are errors.
 
 use std::path::{Path, PathBuf};
 
@@ -8,6 +9,8 @@ use nalgebra::Matrix4;
 use super::report::{Problem, ScanReport};
 use crate::data::error::{DataError, Result};
 use crate::formats::poses::read_kitti_poses;
+
+const SCAN_DIR: &str = "os1_cloud_node_kitti_bin";
 
 pub(super) fn list_dir(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| DataError::io(dir, e))?;
@@ -41,21 +44,22 @@ pub(super) fn first_existing(candidates: &[PathBuf]) -> PathBuf {
         .clone()
 }
 
-pub(super) fn list_scans(
-    dir: &Path,
-    name: &str,
-    report: &mut ScanReport,
-) -> Result<Vec<(usize, PathBuf)>> {
-    let scan_dir = dir.join("os1_cloud_node_kitti_bin");
-    if !scan_dir.is_dir() {
-        report.problems.push(Problem::MissingFile {
-            frame: name.to_string(),
-            missing: scan_dir,
+/// The folder `dir/sub`, which a sequence cannot do without.
+fn required_dir(dir: &Path, sub: &str, what: &str) -> Result<PathBuf> {
+    let path = dir.join(sub);
+    if !path.is_dir() {
+        return Err(DataError::Layout {
+            path,
+            message: format!("missing {what} folder: the sequence has no frames without it"),
         });
-        return Ok(Vec::new());
     }
+    Ok(path)
+}
+
+/// The scans `<6 digits>.bin` by number; other names go to the report.
+pub(super) fn list_scans(dir: &Path, report: &mut ScanReport) -> Result<Vec<(usize, PathBuf)>> {
     let mut scans = Vec::new();
-    for path in list_dir(&scan_dir)? {
+    for path in list_dir(&required_dir(dir, SCAN_DIR, "LiDAR scan")?)? {
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         match stem.parse::<usize>() {
             Ok(id) if path.extension().is_some_and(|e| e == "bin") => scans.push((id, path)),
@@ -66,21 +70,10 @@ pub(super) fn list_scans(
     Ok(scans)
 }
 
-pub(super) fn list_images(
-    dir: &Path,
-    name: &str,
-    report: &mut ScanReport,
-) -> Result<Vec<(usize, PathBuf)>> {
-    let image_dir = dir.join("pylon_camera_node");
-    if !image_dir.is_dir() {
-        report.problems.push(Problem::MissingFile {
-            frame: name.to_string(),
-            missing: image_dir,
-        });
-        return Ok(Vec::new());
-    }
+/// The camera images by frame number; other names go to the report.
+pub(super) fn list_images(dir: &Path, report: &mut ScanReport) -> Result<Vec<(usize, PathBuf)>> {
     let mut images = Vec::new();
-    for path in list_dir(&image_dir)? {
+    for path in list_dir(&required_dir(dir, "pylon_camera_node", "camera image")?)? {
         match image_frame_id(file_name(&path)) {
             Some(id) => images.push((id, path)),
             None => report.problems.push(Problem::UnexpectedName { path }),
@@ -90,35 +83,40 @@ pub(super) fn list_images(
     Ok(images)
 }
 
+/// The scan file of number `id` in the sequence folder `dir`.
+pub(super) fn scan_path(dir: &Path, id: usize) -> PathBuf {
+    dir.join(SCAN_DIR).join(format!("{id:06}.bin"))
+}
+
+/// The sequence's poses, line k being the pose of scan k: the pose file (in the sequence or
+/// the calibration download) must exist, parse, and have exactly one line per scan.
 pub(super) fn read_poses(
     dir: &Path,
     calibration_dir: &Path,
-    scans: usize,
-    report: &mut ScanReport,
-) -> Option<Vec<Matrix4<f64>>> {
+    scans: &[(usize, PathBuf)],
+) -> Result<Vec<Matrix4<f64>>> {
     let path = first_existing(&[dir.join("poses.txt"), calibration_dir.join("poses.txt")]);
     if !path.exists() {
-        report.problems.push(Problem::MissingPoses { path });
-        return None;
+        return Err(DataError::MissingPoses { path });
     }
-    match read_kitti_poses(&path) {
-        Ok(poses) if poses.len() == scans => Some(poses),
-        Ok(poses) => {
-            report.problems.push(Problem::PoseCount {
-                path,
-                poses: poses.len(),
-                frames: scans,
-            });
-            None
-        }
-        Err(e) => {
-            report.problems.push(Problem::UnreadablePoses {
-                path,
-                error: e.to_string(),
-            });
-            None
-        }
+    let poses = read_kitti_poses(&path)?;
+    // Scans are sorted by number, so they pair with the lines exactly when numbered 0..n.
+    let numbered = scans.iter().enumerate().all(|(k, (id, _))| *id == k);
+    if poses.len() != scans.len() || !numbered {
+        let first_missing = scans
+            .iter()
+            .enumerate()
+            .find(|(k, (id, _))| id != k)
+            .map(|(k, _)| scan_path(dir, k));
+        return Err(DataError::PoseCount {
+            path,
+            poses: poses.len(),
+            frames: scans.len(),
+            frame_kind: "scans",
+            first_missing,
+        });
     }
+    Ok(poses)
 }
 
 #[cfg(test)]

@@ -1,14 +1,20 @@
-//! What a dataset scan found: the usable frames and every problem, with file names, so that
-//! a user sees up front what is missing instead of a failure hours into training.
+//! What a dataset scan found. Informational findings (odd file names, scans without images,
+//! absent optional files) go into the [`ScanReport`]; a bad frame (a required file missing,
+//! empty or unreadable) is an error, or with `skip_bad_frames` a named [`SkippedFrame`]; a
+//! sequence that cannot serve what was asked (no poses for footprints, poses that do not
+//! match) is always an error. Nothing that changes what training sees is only reported.
 
 use std::fmt;
 use std::path::PathBuf;
 
-/// One problem found while scanning a dataset.
+use rayon::prelude::*;
+
+use crate::data::error::{DataError, Result};
+use crate::data::loader::SkippedFrame;
+
+/// One informational finding of a dataset scan: nothing a frame needs is missing.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Problem {
-    /// A frame lacks a file it needs; the frame is left out.
-    MissingFile { frame: String, missing: PathBuf },
     /// A frame lacks an optional file (e.g. ORFD ground truth); the frame is kept.
     MissingOptional { frame: String, missing: PathBuf },
     /// LiDAR scans with no camera image (RELLIS has images for about half of them).
@@ -17,18 +23,9 @@ pub enum Problem {
         count: usize,
         first: Vec<PathBuf>,
     },
-    /// A pose file whose line count does not match its frames; footprints are disabled there.
-    PoseCount {
-        path: PathBuf,
-        poses: usize,
-        frames: usize,
-    },
-    /// No pose file: the frames get no footprint.
+    /// No pose file where poses are optional (ORFD outside training): those frames get no
+    /// footprint. Training refuses them.
     MissingPoses { path: PathBuf },
-    /// A pose file that does not parse; the frames get no footprint.
-    UnreadablePoses { path: PathBuf, error: String },
-    /// Calibration that cannot be read; the frames that need it are left out.
-    UnreadableCalibration { path: PathBuf, error: String },
     /// A file whose name does not follow the layout's pattern; ignored.
     UnexpectedName { path: PathBuf },
 }
@@ -36,13 +33,6 @@ pub enum Problem {
 impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Problem::MissingFile { frame, missing } => {
-                write!(
-                    f,
-                    "frame {frame}: missing {} (frame skipped)",
-                    missing.display()
-                )
-            }
             Problem::MissingOptional { frame, missing } => {
                 write!(f, "frame {frame}: missing {} (optional)", missing.display())
             }
@@ -58,27 +48,8 @@ impl fmt::Display for Problem {
                     names.join(", ")
                 )
             }
-            Problem::PoseCount {
-                path,
-                poses,
-                frames,
-            } => write!(
-                f,
-                "{}: {poses} poses for {frames} frames (footprints disabled)",
-                path.display()
-            ),
             Problem::MissingPoses { path } => {
                 write!(f, "{}: no pose file (no footprints)", path.display())
-            }
-            Problem::UnreadablePoses { path, error } => {
-                write!(
-                    f,
-                    "{}: unreadable poses: {error} (no footprints)",
-                    path.display()
-                )
-            }
-            Problem::UnreadableCalibration { path, error } => {
-                write!(f, "{}: unreadable calibration: {error}", path.display())
             }
             Problem::UnexpectedName { path } => {
                 write!(f, "{}: unexpected file name (ignored)", path.display())
@@ -99,7 +70,7 @@ pub struct ScanReport {
 }
 
 impl ScanReport {
-    /// True when nothing is missing.
+    /// True when the scan found nothing to report.
     pub fn is_clean(&self) -> bool {
         self.problems.is_empty()
     }
@@ -124,4 +95,42 @@ impl fmt::Display for ScanReport {
         }
         Ok(())
     }
+}
+
+/// A bad frame found while opening: the error itself, or with `skip_bad_frames` an entry in
+/// `skipped` (the error text names the file).
+pub(crate) fn bad_frame(
+    skip_bad_frames: bool,
+    skipped: &mut Vec<SkippedFrame>,
+    name: String,
+    error: DataError,
+) -> Result<()> {
+    if !skip_bad_frames {
+        return Err(error);
+    }
+    skipped.push(SkippedFrame {
+        name,
+        error: error.to_string(),
+    });
+    Ok(())
+}
+
+/// Keeps the frames that pass `check` (run in parallel: it reads file headers); the others
+/// go through [`bad_frame`], in frame order, so the error returned is the first bad frame's.
+pub(crate) fn keep_good_frames<F: Send + Sync>(
+    frames: Vec<F>,
+    skip_bad_frames: bool,
+    skipped: &mut Vec<SkippedFrame>,
+    name: impl Fn(&F) -> String,
+    check: impl Fn(&F) -> Result<()> + Sync,
+) -> Result<Vec<F>> {
+    let errors: Vec<Option<DataError>> = frames.par_iter().map(|f| check(f).err()).collect();
+    let mut good = Vec::with_capacity(frames.len());
+    for (frame, error) in frames.into_iter().zip(errors) {
+        match error {
+            None => good.push(frame),
+            Some(e) => bad_frame(skip_bad_frames, skipped, name(&frame), e)?,
+        }
+    }
+    Ok(good)
 }

@@ -61,3 +61,16 @@ fn parse_f64(path: &std::path::Path, line: usize, token: &str) -> Result<f64> {
         .filter(|v| v.is_finite())
         .ok_or_else(|| FormatError::parse(path, line, format!("`{token}` is not a finite number")))
 }
+
+/// A camera's focal lengths must be positive: with fx or fy zero every point projects to one
+/// column or row, and a negative one mirrors the image, both without any other symptom.
+fn check_focal_lengths(path: &std::path::Path, line: usize, fx: f64, fy: f64) -> Result<()> {
+    if fx > 0.0 && fy > 0.0 {
+        return Ok(());
+    }
+    Err(FormatError::parse(
+        path,
+        line,
+        format!("focal lengths must be positive, found fx = {fx}, fy = {fy}"),
+    ))
+}

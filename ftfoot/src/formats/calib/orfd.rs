@@ -5,7 +5,7 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-use super::{parse_f64, Calibration};
+use super::{check_focal_lengths, parse_f64, Calibration};
 use crate::formats::error::{FormatError, Result};
 use crate::formats::files::{read_text, write_file};
 
@@ -48,6 +48,7 @@ pub fn parse_orfd_calibration(text: &str, path: &Path) -> Result<Calibration> {
 /// Parses the four matrices of ORFD calibration text.
 pub fn parse_orfd_calib(text: &str, path: &Path) -> Result<OrfdCalib> {
     let mut cam_k = None;
+    let mut cam_k_line = 0;
     let mut cam_rt = None;
     let mut lidar_r = None;
     let mut lidar_t = None;
@@ -75,6 +76,9 @@ pub fn parse_orfd_calib(text: &str, path: &Path) -> Result<OrfdCalib> {
             "lidar_T" => (&mut lidar_t, 3),
             _ => continue,
         };
+        if key.trim() == "cam_K" {
+            cam_k_line = line_no;
+        }
         if values.len() != expected {
             return Err(FormatError::parse(
                 path,
@@ -94,12 +98,14 @@ pub fn parse_orfd_calib(text: &str, path: &Path) -> Result<OrfdCalib> {
             key: key.into(),
         })
     };
-    Ok(OrfdCalib {
+    let calib = OrfdCalib {
         cam_k: Matrix3::from_row_slice(&take(cam_k, "cam_K")?),
         cam_rt: Matrix4::from_row_slice(&take(cam_rt, "cam_RT")?),
         lidar_r: Matrix3::from_row_slice(&take(lidar_r, "lidar_R")?),
         lidar_t: Vector3::from_row_slice(&take(lidar_t, "lidar_T")?),
-    })
+    };
+    check_focal_lengths(path, cam_k_line, calib.cam_k[(0, 0)], calib.cam_k[(1, 1)])?;
+    Ok(calib)
 }
 
 /// The calibration text as ORFD spells it: row-major numbers, each followed by a space, no
@@ -155,6 +161,10 @@ mod tests {
         let short = TEXT.replace("lidar_T: 0 0 3 ", "lidar_T: 0 0");
         let err = parse_orfd_calibration(&short, Path::new("c.txt")).unwrap_err();
         assert!(matches!(err, FormatError::Parse { line: 4, .. }), "{err}");
+        let flat = TEXT.replace("cam_K: 10 0 5 0 10", "cam_K: 10 0 5 0 -1");
+        let err = parse_orfd_calibration(&flat, Path::new("c.txt")).unwrap_err();
+        assert!(matches!(err, FormatError::Parse { line: 1, .. }), "{err}");
+        assert!(err.to_string().contains("fy = -1"), "{err}");
         let missing = TEXT.replace("cam_K", "cam_Q");
         let err = parse_orfd_calibration(&missing, Path::new("c.txt")).unwrap_err();
         assert!(

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix4, Quaternion, Translation3, UnitQuaternion};
 
-use super::{parse_f64, Calibration};
+use super::{check_focal_lengths, parse_f64, Calibration};
 use crate::formats::error::{FormatError, Result};
 use crate::formats::files::{read_text, write_file};
 
@@ -37,12 +37,10 @@ pub fn parse_camera_info(text: &str, path: &Path) -> Result<[f64; 4]> {
         }
     }
     match values[..] {
-        [fx, fy, cx, cy] if fx > 0.0 && fy > 0.0 => Ok([fx, fy, cx, cy]),
-        [_, _, _, _] => Err(FormatError::parse(
-            path,
-            1,
-            "focal lengths must be positive",
-        )),
+        [fx, fy, cx, cy] => {
+            check_focal_lengths(path, 1, fx, fy)?;
+            Ok([fx, fy, cx, cy])
+        }
         _ => Err(FormatError::parse(
             path,
             1,
@@ -216,5 +214,7 @@ mod tests {
             parse_camera_info("1 x 3 4", p),
             Err(FormatError::Parse { line: 1, .. })
         ));
+        let err = parse_camera_info("0 2 3 4\n", p).unwrap_err();
+        assert!(err.to_string().contains("fx = 0"), "{err}");
     }
 }
