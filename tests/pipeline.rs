@@ -101,6 +101,7 @@ fn generate_train_evaluate_predict() {
         .as_ref()
         .expect("baselines are on by default");
     assert_eq!(b.all_traversable.all.recall, 1.0);
+    assert!(b.footprint_frames > 0 && b.footprint_frames <= VALIDATION_FRAMES);
     assert!(b.all_traversable.ground.iou > b.all_traversable.all.iou);
     // The row-only oracle, fitted on this split, beats calling everything traversable.
     assert!(b.row_oracle.all.iou >= b.all_traversable.all.iou);

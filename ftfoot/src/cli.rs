@@ -331,6 +331,15 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
             s.accuracy, s.precision, s.recall, s.f_score, s.iou, ground.iou
         );
     }
+    if report
+        .baselines
+        .as_ref()
+        .is_some_and(|b| b.footprint_frames == 0)
+    {
+        println!(
+            "(no frame of this split has a footprint, no pose files: the footprint row is empty)"
+        );
+    }
     let d = report.dependence;
     println!(
         "prediction std across frames {:.4}; all-zero input vs frames: mean |dP| {:.4}, max {:.4}",

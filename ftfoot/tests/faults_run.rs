@@ -482,6 +482,38 @@ fn a_bad_validation_frame_loses_no_epoch_and_is_skipped_on_request() {
 }
 
 #[test]
+fn a_bad_training_frame_found_while_opening_is_named_and_skipped_on_request() {
+    let base = world("opening");
+    let images = base.join("world/Final_Dataset/training/image_data");
+    let victim = std::fs::read_dir(&images)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    write(&victim, "");
+    let out = base.join("run");
+    fails_with(&train(&base, &out, 1, &[]), &[s(&victim), "empty file"]);
+    assert!(
+        !out.exists(),
+        "a run that could not start wrote {}",
+        out.display()
+    );
+    let result = train(&base, &out, 1, &["--skip-bad-frames"]);
+    succeeds(&result);
+    let stem = victim.file_stem().unwrap().to_str().unwrap();
+    assert!(
+        stderr(&result).contains(&format!("training/{stem}")),
+        "{}",
+        stderr(&result)
+    );
+    let report = std::fs::read_to_string(out.join("skipped_frames.txt")).unwrap();
+    assert_eq!(report.lines().count(), 1, "{report}");
+    assert!(report.starts_with(&format!("training\t{stem}\t")) && report.contains(s(&victim)));
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
 fn one_worker_thread_trains_without_hanging() {
     let base = world("one-thread");
     let out = base.join("run");

@@ -85,6 +85,8 @@ pub struct Scores {
 #[derive(Clone, Debug, Serialize)]
 pub struct Baselines {
     pub footprint: Scores,
+    /// Frames that had a footprint (0: no pose files, and the footprint row means nothing).
+    pub footprint_frames: usize,
     /// Traversable where the metric LiDAR normals are within the slope limit.
     pub geometry: Scores,
     /// Every pixel called traversable: its IoU is the share of traversable pixels, the floor a
@@ -232,7 +234,7 @@ fn score_frames(
     } else {
         ProgressBar::new(split.len() as u64)
     };
-    let (mut frames, mut skipped) = (0, Vec::new());
+    let (mut frames, mut skipped, mut footprint_frames) = (0, Vec::new(), 0);
     for i in 0..split.len() {
         bar.inc(1);
         let sample = match split.load_sample(i, false, 0) {
@@ -281,6 +283,7 @@ fn score_frames(
             let (h, w) = size;
             let footprint = nearest_up(&footprint_plane(&sample), &sample, h, w);
             foot.add(&truth_px, &footprint, &ground);
+            footprint_frames += usize::from(sample.footprint.is_some());
             let slope = match split.metric_normals_and_up(i)? {
                 Some((normals, up)) => slope_plane(&normals, &up, cfg.max_slope_deg, h, w),
                 None => vec![false; h * w],
@@ -299,6 +302,7 @@ fn score_frames(
     let baselines = if cfg.baselines {
         Some(Baselines {
             footprint: foot.scores(),
+            footprint_frames,
             geometry: geo.scores(),
             all_traversable: all.scores(),
             row_oracle: row_oracle(&truths)?.scores(),
