@@ -13,15 +13,21 @@ use crate::eval::figure::frames_figure;
 use crate::eval::plot::precision_recall_png;
 use crate::eval::predict::predict_to_pngs;
 use crate::eval::run::{evaluate, EvalConfig, Scores};
+use crate::eval::scoring::Scoring;
 use crate::model::Variant;
 use crate::train::checkpointing::{load_trained, SKIPPED_FRAMES_FILE};
-use crate::train::{train, TrainConfig};
+use crate::train::{train, Preset, TrainConfig};
 
 #[derive(Args)]
 pub struct TrainArgs {
     /// TOML config (see `--print-config` for every key and its default).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The reference's protocol for a dataset: `rellis` or `orfd` (loss weights, epochs,
+    /// schedule, splits, frame windows, validation and model selection, size, depth
+    /// scaling). Order, last wins: defaults, preset, the TOML's keys, these flags.
+    #[arg(long)]
+    pub preset: Option<Preset>,
     /// Print the effective config as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -74,6 +80,10 @@ pub struct TrainArgs {
     /// many training frames instead of keeping the momentum average (0: off, the reference).
     #[arg(long)]
     pub recalibrate_batch_norm: Option<usize>,
+    /// Probability of replacing a training sample by a zoom into its upper part (the horizon
+    /// lower, as looking up a crest); 0 (the reference) by default.
+    #[arg(long)]
+    pub look_up: Option<f64>,
     /// ORFD footprint height: `flat` (the reference's plane 1.25 m below the LiDAR) or
     /// `poses` (1.25 m below each future pose, for hilly ground).
     #[arg(long)]
@@ -82,10 +92,7 @@ pub struct TrainArgs {
 
 impl TrainArgs {
     pub fn config(&self) -> Result<TrainConfig> {
-        let mut cfg = match &self.config {
-            Some(p) => TrainConfig::from_toml_file(p)?,
-            None => TrainConfig::default(),
-        };
+        let mut cfg = TrainConfig::load(self.config.as_deref(), self.preset)?;
         if let Some(v) = &self.data {
             cfg.data.root = v.clone();
         }
@@ -113,6 +120,9 @@ impl TrainArgs {
         }
         if let Some(v) = self.max_steps_per_epoch {
             cfg.max_steps_per_epoch = v;
+        }
+        if let Some(v) = self.look_up {
+            cfg.look_up_probability = v;
         }
         if let Some(v) = self.recalibrate_batch_norm {
             cfg.recalibrate_batch_norm_frames = v;
@@ -217,6 +227,11 @@ pub struct EvalArgs {
     /// Threshold on P(traversable) (0.5 = argmax, as the reference validates).
     #[arg(long, default_value_t = 0.5)]
     pub threshold: f64,
+    /// `threshold` (P > --threshold, the default) or `reference-offline` (the authors'
+    /// offline script: only P = 1.0 at the network's output size counts, to compare with the
+    /// paper's printed numbers).
+    #[arg(long, default_value = "threshold")]
+    pub scoring: Scoring,
     /// Slope limit of the geometry baseline, degrees (the platform's own; 25 = Warthog,
     /// 30 = ATV, 20 = small UGV).
     #[arg(long, default_value_t = 25.0)]
@@ -264,6 +279,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     let split = Source::open(&data, &a.split, false)?;
     let ecfg = EvalConfig {
         threshold: a.threshold,
+        scoring: a.scoring,
         max_slope_deg: a.max_slope_deg,
         frame_statistics: a.frame_statistics.unwrap_or(cfg.frame_statistics),
         skip_bad_frames: a.skip_bad_frames,
@@ -276,7 +292,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         .chain(&report.skipped)
         .collect();
     let scores = json!({
-        "frames": report.frames, "threshold": a.threshold,
+        "frames": report.frames, "threshold": a.threshold, "scoring": a.scoring,
         "model": Scores { all: report.scores, ground: report.ground_scores },
         "confusion": report.confusion, "input_dependence": report.dependence,
         "frame_statistics": ecfg.frame_statistics,
@@ -302,7 +318,13 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         path: curve.clone(),
         source,
     })?;
-    println!("frames {}  (threshold {})", report.frames, a.threshold);
+    match a.scoring {
+        Scoring::Threshold => println!("frames {}  (threshold {})", report.frames, a.threshold),
+        Scoring::ReferenceOffline => println!(
+            "frames {}  (reference-offline scoring: traversable only where P = 1.0)",
+            report.frames
+        ),
+    }
     println!(
         "{:<24} {:>8} {:>9} {:>8} {:>8} {:>8} {:>10}",
         "", "acc", "precision", "recall", "F", "IoU", "ground IoU"

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use nalgebra::Vector3;
 
+use crate::data::preprocess::depth::{Collision, DepthScale};
 use crate::data::preprocess::normals::{NormalConfig, NormalPoint};
 use crate::data::{
     FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample, SkippedFrame,
@@ -56,6 +57,23 @@ pub struct DataConfig {
     pub negate_flipped_normals: bool,
     /// ORFD: where the footprint template sits in height.
     pub footprint_heights: FootprintHeights,
+    /// RELLIS-3D: keep only the reference's frame windows of sequences 00000-00004
+    /// ([`crate::data::datasets::rellis::REFERENCE_WINDOWS`]); the ends of its sequences
+    /// have no footprint.
+    pub reference_windows: bool,
+    /// Validation uses at most this many frames, the first of its list (0 = all); the
+    /// reference validates RELLIS-3D on 1000. Applied after the windows and `max_frames`.
+    pub val_frames: usize,
+    /// ORFD: validation keeps only the frames that have a footprint, as the reference's
+    /// validation list does.
+    pub val_footprint_frames_only: bool,
+    /// RELLIS-3D depth channel: the reference's rule (the scan's points written in random
+    /// order, the last one winning a pixel) instead of the z-buffer (the nearest point wins).
+    pub shuffled_depth: bool,
+    /// The depth channel's scaling; absent: the layout's reference value (RELLIS-3D metres /
+    /// 48 clipped to [0, 1], ORFD metres / 256).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth_scale: Option<DepthScale>,
 }
 
 impl Default for DataConfig {
@@ -71,6 +89,11 @@ impl Default for DataConfig {
             skip_bad_frames: false,
             negate_flipped_normals: false,
             footprint_heights: FootprintHeights::Flat,
+            reference_windows: false,
+            val_frames: 0,
+            val_footprint_frames_only: false,
+            shuffled_depth: false,
+            depth_scale: None,
         }
     }
 }
@@ -81,19 +104,64 @@ pub enum Source {
     Rellis(RellisDataset),
 }
 
+/// How a split is served: with the reference's random flips or as it is, and for ORFD with
+/// every frame or only those with a footprint.
+#[derive(Clone, Copy)]
+struct Serving {
+    flips: bool,
+    footprint_frames_only: bool,
+    max_frames: Option<usize>,
+    /// Count `max_frames` in the list of frames with a footprint (the reference's validation
+    /// list) rather than before footprints are computed (cheaper, for training).
+    limit_after_footprints: bool,
+}
+
 impl Source {
     /// Opens `split`; `training` selects the reference's training behaviour (flips, and for
     /// ORFD only frames that have a footprint), otherwise frames are served as they are.
     pub fn open(cfg: &DataConfig, split: &str, training: bool) -> crate::data::Result<Source> {
-        let max = (cfg.max_frames > 0).then_some(cfg.max_frames);
+        let serving = Serving {
+            flips: training,
+            footprint_frames_only: training,
+            max_frames: (cfg.max_frames > 0).then_some(cfg.max_frames),
+            limit_after_footprints: false,
+        };
+        Source::open_serving(cfg, split, serving)
+    }
+
+    /// Opens the validation split as the reference validates: flipped at random like
+    /// training (its loader flips in every mode but testing), at most `val_frames` frames
+    /// and, with `val_footprint_frames_only`, only ORFD frames that have a footprint. `None`
+    /// when the dataset has no such split.
+    pub fn open_validation(cfg: &DataConfig) -> crate::data::Result<Option<Source>> {
+        let split = &cfg.val_split;
+        if !Source::has_split(cfg, split) {
+            return Ok(None);
+        }
+        let limits = [cfg.max_frames, cfg.val_frames];
+        let serving = Serving {
+            flips: true,
+            footprint_frames_only: cfg.val_footprint_frames_only,
+            max_frames: limits.into_iter().filter(|&n| n > 0).min(),
+            limit_after_footprints: true,
+        };
+        Source::open_serving(cfg, split, serving).map(Some)
+    }
+
+    fn open_serving(
+        cfg: &DataConfig,
+        split: &str,
+        serving: Serving,
+    ) -> crate::data::Result<Source> {
+        let flip_probability = if serving.flips { 0.5 } else { 0.0 };
         match cfg.layout {
             DatasetLayout::Orfd => {
                 let mut c = OrfdConfig::reference(split);
                 c.sample.height = cfg.height;
                 c.sample.width = cfg.width;
                 c.sample.negate_flipped_normals = cfg.negate_flipped_normals;
-                c.sample.flip_probability = if training { 0.5 } else { 0.0 };
-                c.max_frames = max;
+                c.sample.flip_probability = flip_probability;
+                c.sample.depth_scale = cfg.depth_scale.unwrap_or(DepthScale::ORFD);
                 c.skip_bad_frames = cfg.skip_bad_frames;
                 if let (FootprintHeights::Poses, Some(f)) =
                     (cfg.footprint_heights, c.footprint.as_mut())
@@ -102,9 +170,14 @@ impl Source {
                         f.centre[2] = z;
                     }
                 }
+                let limit_later = serving.limit_after_footprints && serving.footprint_frames_only;
+                c.max_frames = serving.max_frames.filter(|_| !limit_later);
                 let mut ds = OrfdDataset::open(&cfg.root, c)?;
-                if training {
+                if serving.footprint_frames_only {
                     ds.retain_frames_with_footprint()?;
+                }
+                if let (true, Some(max)) = (limit_later, serving.max_frames) {
+                    ds.truncate(max);
                 }
                 Ok(Source::Orfd(ds))
             }
@@ -113,11 +186,28 @@ impl Source {
                 c.sample.height = cfg.height;
                 c.sample.width = cfg.width;
                 c.sample.negate_flipped_normals = cfg.negate_flipped_normals;
-                c.sample.flip_probability = if training { 0.5 } else { 0.0 };
+                c.sample.flip_probability = flip_probability;
+                c.sample.depth_scale = cfg.depth_scale.unwrap_or(DepthScale::RELLIS);
+                if cfg.shuffled_depth {
+                    // The seed of each load is mixed in, so every epoch draws a new order.
+                    c.collision = Collision::ShuffledLastWrite { seed: 0 };
+                }
                 c.sequences = rellis_sequences(split).map(String::from).collect();
-                c.max_frames = max;
+                c.reference_windows = cfg.reference_windows;
+                c.max_frames = serving.max_frames;
                 c.skip_bad_frames = cfg.skip_bad_frames;
                 Ok(Source::Rellis(RellisDataset::open(&cfg.root, c)?))
+            }
+        }
+    }
+
+    /// Whether the dataset root holds `split` at all (an optional split may be absent).
+    pub fn has_split(cfg: &DataConfig, split: &str) -> bool {
+        match cfg.layout {
+            DatasetLayout::Orfd => OrfdDataset::has_split(&cfg.root, split),
+            DatasetLayout::Rellis => {
+                let mut sequences = rellis_sequences(split).peekable();
+                sequences.peek().is_some() && sequences.all(|s| cfg.root.join(s).is_dir())
             }
         }
     }
@@ -125,14 +215,7 @@ impl Source {
     /// Opens an optional split (validation) for evaluation: `None` when the dataset has no
     /// such split, an error when it has one that cannot be opened.
     pub fn open_if_present(cfg: &DataConfig, split: &str) -> crate::data::Result<Option<Source>> {
-        let present = match cfg.layout {
-            DatasetLayout::Orfd => OrfdDataset::has_split(&cfg.root, split),
-            DatasetLayout::Rellis => {
-                let mut sequences = rellis_sequences(split).peekable();
-                sequences.peek().is_some() && sequences.all(|s| cfg.root.join(s).is_dir())
-            }
-        };
-        match present {
+        match Source::has_split(cfg, split) {
             true => Source::open(cfg, split, false).map(Some),
             false => Ok(None),
         }

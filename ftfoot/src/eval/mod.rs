@@ -8,5 +8,6 @@ pub mod plot;
 pub mod predict;
 pub mod row_prior;
 pub mod run;
+pub mod scoring;
 
 pub use metrics::{Confusion, FreespaceScores, ThresholdSweep};

@@ -18,12 +18,16 @@ use crate::eval::geometry::slope_plane;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
 use crate::eval::normalisation::Normalisation;
 use crate::eval::row_prior::RowPrior;
+use crate::eval::scoring::{reference_offline, Scoring};
 use crate::model::FtFoot;
 
 #[derive(Clone, Debug)]
 pub struct EvalConfig {
     /// Threshold on P(traversable); 0.5 is the reference's argmax.
     pub threshold: f64,
+    /// How the headline scores decide (the threshold, or the reference's offline P = 1.0);
+    /// the sweep always thresholds.
+    pub scoring: Scoring,
     /// Steps of the threshold sweep over [0, 1].
     pub sweep_steps: usize,
     /// Geometry baseline: traversable where the ground is at most this steep, degrees (the
@@ -45,6 +49,7 @@ impl Default for EvalConfig {
     fn default() -> Self {
         EvalConfig {
             threshold: 0.5,
+            scoring: Scoring::Threshold,
             sweep_steps: 20,
             max_slope_deg: 25.0,
             baselines: true,
@@ -136,6 +141,25 @@ pub fn traversable_probability<T: Float>(
     let p = trav.softmax(1)?.narrow(1, 1, 1)?;
     let up = p.resize_bilinear((h, w), true)?;
     Ok(up.data().iter().map(|v| v.to_f64() as f32).collect())
+}
+
+/// The traversable decision per pixel at `size` under `cfg.scoring`, and P(traversable) there.
+fn decide<T: Float>(
+    trav: &Tensor<T>,
+    size: (usize, usize),
+    cfg: &EvalConfig,
+) -> autograd::Result<(Vec<bool>, Vec<f32>)> {
+    let prob = traversable_probability(trav, size)?;
+    let decided = match cfg.scoring {
+        Scoring::Threshold => prob.iter().map(|&p| p as f64 > cfg.threshold).collect(),
+        Scoring::ReferenceOffline => {
+            let low = trav.softmax(1)?.narrow(1, 1, 1)?;
+            let low_size = (low.shape()[2], low.shape()[3]);
+            let low: Vec<f32> = low.data().iter().map(|v| v.to_f64() as f32).collect();
+            reference_offline(&low, low_size, size)
+        }
+    };
+    Ok((decided, prob))
 }
 
 /// Running per-pixel moments of P(traversable), and its distance to the all-zero input's.
@@ -260,8 +284,7 @@ fn score_frames(
         let rgbd = Tensor::from_vec(sample.rgbd.clone(), &[1, 4, sample.height, sample.width])?;
         // The other normalisation first, then the headline's for everything else.
         normalisation.by_frame(!cfg.frame_statistics)?;
-        let other = traversable_probability(&model.forward(&tape, &rgbd)?.trav, size)?;
-        let other: Vec<bool> = other.iter().map(|&p| p as f64 > cfg.threshold).collect();
+        let (other, _) = decide(&model.forward(&tape, &rgbd)?.trav, size, cfg)?;
         other_tally.add(&truth_px, &other, &ground);
         normalisation.by_frame(cfg.frame_statistics)?;
         if zero.is_none() {
@@ -274,9 +297,8 @@ fn score_frames(
         let t0 = Instant::now();
         let out = model.forward(&tape, &rgbd)?;
         times.push(t0.elapsed().as_secs_f64() * 1e3);
-        let prob = traversable_probability(&out.trav, size)?;
+        let (predicted, prob) = decide(&out.trav, size, cfg)?;
         spread.add(&prob, zero.as_deref().unwrap_or(&[]));
-        let predicted: Vec<bool> = prob.iter().map(|&p| p as f64 > cfg.threshold).collect();
         model_tally.add(&truth_px, &predicted, &ground);
         sweep.add(&truth_px, &prob);
         if cfg.baselines {

@@ -4,10 +4,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::DataConfig;
+use crate::data::{DataConfig, DatasetLayout};
 use crate::error::{Error, Result};
 use crate::loss::LossWeights;
 use crate::model::{memory, ModelConfig, MIN_SIDE};
+use crate::train::preset::Preset;
+use crate::train::selection::SelectionMetric;
 use crate::train::selfsup::{crop_size, min_input_size};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -35,6 +37,10 @@ impl Default for OptimConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
+    /// The reference protocol this config started from (`train::preset`); the keys below
+    /// hold its values, and any the TOML or the command line set replace them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preset: Option<Preset>,
     pub data: DataConfig,
     pub model: ModelConfig,
     pub loss: LossWeights,
@@ -62,11 +68,19 @@ pub struct TrainConfig {
     /// this many training frames (`train::recalibrate`); 0 keeps the momentum average, as the
     /// reference does.
     pub recalibrate_batch_norm_frames: usize,
+    /// Probability that a training sample is replaced by a zoom into its upper part
+    /// (`train::look_up`): 0, the reference, never.
+    pub look_up_probability: f64,
+    /// What picks `model_best`; absent: the validation IoU where the validation split has
+    /// freespace ground truth, else its loss, else (no validation split) the training loss.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub selection: Option<SelectionMetric>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
+            preset: None,
             data: DataConfig::default(),
             model: ModelConfig::default(),
             loss: LossWeights::ORFD,
@@ -82,6 +96,8 @@ impl Default for TrainConfig {
             force: false,
             frame_statistics: false,
             recalibrate_batch_norm_frames: 0,
+            look_up_probability: 0.0,
+            selection: None,
         }
     }
 }
@@ -91,12 +107,32 @@ impl TrainConfig {
     /// the config's is an error that suggests the nearest one (a typo must not silently run
     /// with the default).
     pub fn from_toml_file(path: &Path) -> Result<TrainConfig> {
+        TrainConfig::load(Some(path), None)
+    }
+
+    /// The config of a run: the built-in defaults, then `preset` (else the TOML's `preset`
+    /// key), then the keys the TOML at `path` sets, each later one winning.
+    pub fn load(path: Option<&Path>, preset: Option<Preset>) -> Result<TrainConfig> {
+        let Some(path) = path else {
+            return Ok(preset.map_or_else(TrainConfig::default, Preset::config));
+        };
         let text = std::fs::read_to_string(path).map_err(Error::io("read", path))?;
-        toml::from_str(&text).map_err(|source| Error::ConfigFile {
+        let bad = |source: toml::de::Error| Error::ConfigFile {
             path: path.to_path_buf(),
             hint: nearest_key_hint(source.message()),
             source: Box::new(source),
-        })
+        };
+        // Parsed on its own first, so that a typo is reported with its line.
+        let own: TrainConfig = toml::from_str(&text).map_err(bad)?;
+        let Some(preset) = preset.or(own.preset) else {
+            return Ok(own);
+        };
+        let keys: toml::Table = toml::from_str(&text).map_err(bad)?;
+        let mut merged = toml::Table::try_from(preset.config())?;
+        overlay(&mut merged, keys);
+        let mut cfg = TrainConfig::deserialize(toml::Value::Table(merged)).map_err(bad)?;
+        cfg.preset = Some(preset);
+        Ok(cfg)
     }
 
     /// Refuses, naming the key, every setting that cannot work, before anything is
@@ -123,6 +159,12 @@ impl TrainConfig {
         let m = &self.model;
         if m.base_channels == 0 {
             return bad("model.base_channels must be at least 1".into());
+        }
+        if !(0.0..=1.0).contains(&self.look_up_probability) {
+            return bad(format!(
+                "look_up_probability must be in [0, 1], got {}",
+                self.look_up_probability
+            ));
         }
         if !(0.0..1.0).contains(&m.dropout) {
             return bad(format!(
@@ -156,12 +198,32 @@ impl TrainConfig {
         if l.ss + l.se + l.ce + l.sn == 0.0 {
             return bad("every loss weight is 0: nothing would be learned".into());
         }
+        if self.selection == Some(SelectionMetric::Iou) && self.data.layout == DatasetLayout::Rellis
+        {
+            return bad(
+                "selection = \"iou\" needs freespace ground truth, which RELLIS-3D does not \
+                 have: use \"validation_loss\" (the reference's) or \"loss\""
+                    .into(),
+            );
+        }
         memory::check_fits(&self.model, self.batch_size, h, w, true).map_err(Error::TooLarge)
     }
 
     /// The wall time after which the run stops, if it has a budget.
     pub fn time_budget_seconds(&self) -> Option<f64> {
         (self.time_budget_minutes > 0.0).then_some(self.time_budget_minutes * 60.0)
+    }
+}
+
+/// Writes every key of `keys` over `base`, descending into tables both have.
+fn overlay(base: &mut toml::Table, keys: toml::Table) {
+    for (key, value) in keys {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(value)) => overlay(inner, value),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
     }
 }
 

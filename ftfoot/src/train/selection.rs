@@ -1,27 +1,41 @@
-//! Which validation number picks `model_best`: the IoU where the validation split has
-//! freespace ground truth (ORFD), otherwise the mean training loss of the epoch.
+//! Which number picks `model_best`: the reference's validation IoU where the validation split
+//! has freespace ground truth (ORFD), its validation loss on any other validation split
+//! (RELLIS-3D), and the epoch's mean training loss when there is no validation split.
 
 use serde::{Deserialize, Serialize};
 
 use crate::data::Source;
 
-/// Written as "iou" and "loss" (in the log, the summary and any config).
+/// Written as "iou", "validation_loss" and "loss" (in the log, the summary and the config's
+/// `selection` key).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum SelectionMetric {
     /// Freespace IoU on the validation split: higher is better.
     Iou,
+    /// The weighted total loss over the validation frames, in evaluation mode
+    /// (`train::validation_loss`): lower is better.
+    ValidationLoss,
     /// Mean total training loss of the epoch: lower is better.
     Loss,
 }
 
 impl SelectionMetric {
-    /// IoU if the validation split can measure it.
+    /// IoU if the validation split can measure it, else its loss, else the training loss.
     pub fn for_validation(val_set: Option<&Source>) -> SelectionMetric {
-        if val_set.is_some_and(Source::has_freespace) {
-            SelectionMetric::Iou
-        } else {
-            SelectionMetric::Loss
+        match val_set {
+            Some(set) if set.has_freespace() => SelectionMetric::Iou,
+            Some(_) => SelectionMetric::ValidationLoss,
+            None => SelectionMetric::Loss,
+        }
+    }
+
+    /// Whether this metric can be measured on `val_set`.
+    pub fn fits(self, val_set: Option<&Source>) -> bool {
+        match self {
+            SelectionMetric::Iou => val_set.is_some_and(Source::has_freespace),
+            SelectionMetric::ValidationLoss => val_set.is_some(),
+            SelectionMetric::Loss => true,
         }
     }
 
@@ -30,13 +44,14 @@ impl SelectionMetric {
         match (self, best) {
             (_, None) => true,
             (SelectionMetric::Iou, Some(b)) => value > b,
-            (SelectionMetric::Loss, Some(b)) => value < b,
+            (SelectionMetric::Loss | SelectionMetric::ValidationLoss, Some(b)) => value < b,
         }
     }
 
     pub fn name(self) -> &'static str {
         match self {
             SelectionMetric::Iou => "iou",
+            SelectionMetric::ValidationLoss => "validation_loss",
             SelectionMetric::Loss => "loss",
         }
     }
@@ -62,6 +77,10 @@ mod tests {
         for (metric, text) in [
             (SelectionMetric::Iou, "metric = \"iou\"\n"),
             (SelectionMetric::Loss, "metric = \"loss\"\n"),
+            (
+                SelectionMetric::ValidationLoss,
+                "metric = \"validation_loss\"\n",
+            ),
         ] {
             assert_eq!(toml::to_string(&Keyed { metric }).unwrap(), text);
             assert_eq!(toml::from_str::<Keyed>(text).unwrap(), Keyed { metric });
@@ -77,5 +96,7 @@ mod tests {
         assert!(SelectionMetric::Loss.improves(0.4, Some(0.5)));
         assert!(!SelectionMetric::Loss.improves(0.6, Some(0.5)));
         assert!(SelectionMetric::Loss.improves(9.0, None));
+        assert!(SelectionMetric::ValidationLoss.improves(0.4, Some(0.5)));
+        assert!(!SelectionMetric::ValidationLoss.improves(0.6, Some(0.5)));
     }
 }

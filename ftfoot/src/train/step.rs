@@ -28,6 +28,42 @@ pub struct LossValues {
     pub total: f64,
 }
 
+/// Loss values summed over steps or frames, for their means.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LossSums {
+    pub sum: LossValues,
+    pub count: usize,
+}
+
+impl LossSums {
+    pub fn add(&mut self, v: &LossValues) {
+        let s = &mut self.sum;
+        for (acc, v) in [
+            (&mut s.ss, v.ss),
+            (&mut s.se, v.se),
+            (&mut s.ce, v.ce),
+            (&mut s.sn, v.sn),
+            (&mut s.total, v.total),
+        ] {
+            *acc += v;
+        }
+        self.count += 1;
+    }
+
+    /// The mean of every term (all 0 when nothing was added).
+    pub fn mean(&self) -> LossValues {
+        let n = self.count.max(1) as f64;
+        let s = &self.sum;
+        LossValues {
+            ss: s.ss / n,
+            se: s.se / n,
+            ce: s.ce / n,
+            sn: s.sn / n,
+            total: s.total / n,
+        }
+    }
+}
+
 impl<T: Float> LossTerms<T> {
     /// `ss * L_ss + se * L_se + ce * L_ce + sn * L_sn`.
     pub fn total(&self, w: &LossWeights) -> autograd::Result<Tensor<T>> {

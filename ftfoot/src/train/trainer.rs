@@ -21,10 +21,12 @@ use crate::train::batch::Batch;
 use crate::train::checkpointing::{self, Checkpoints, RunState, SKIPPED_FRAMES_FILE};
 use crate::train::config::TrainConfig;
 use crate::train::log::{self, JsonlLog};
+use crate::train::look_up::maybe_look_up;
 use crate::train::recalibrate::recalibrate_batch_norm;
 use crate::train::selection::SelectionMetric;
 use crate::train::selfsup::Transform;
-use crate::train::step::{step_losses, LossValues, StepInput};
+use crate::train::step::{step_losses, LossSums, LossValues, StepInput};
+use crate::train::validation_loss::{validation_loss, ValidationLossConfig};
 
 /// What a finished run reports.
 #[derive(Clone, Debug, Serialize)]
@@ -94,33 +96,6 @@ struct Trainer<'a> {
     skipped: Vec<(String, SkippedFrame)>,
 }
 
-/// The summed losses of an epoch's steps.
-#[derive(Default)]
-struct EpochSums {
-    sum: LossValues,
-    steps: usize,
-}
-
-impl EpochSums {
-    fn add(&mut self, v: &LossValues) {
-        let s = &mut self.sum;
-        for (acc, v) in [
-            (&mut s.ss, v.ss),
-            (&mut s.se, v.se),
-            (&mut s.ce, v.ce),
-            (&mut s.sn, v.sn),
-            (&mut s.total, v.total),
-        ] {
-            *acc += v;
-        }
-        self.steps += 1;
-    }
-
-    fn mean(&self, v: f64) -> f64 {
-        v / self.steps.max(1) as f64
-    }
-}
-
 /// What one optimizer step measured.
 struct Stepped {
     values: LossValues,
@@ -143,7 +118,22 @@ impl<'a> Trainer<'a> {
                 cfg.data.train_split
             )));
         }
-        let val_set = Source::open_if_present(&cfg.data, &cfg.data.val_split)?;
+        let val_set = Source::open_validation(&cfg.data)?;
+        let metric = cfg
+            .selection
+            .unwrap_or_else(|| SelectionMetric::for_validation(val_set.as_ref()));
+        if !metric.fits(val_set.as_ref()) {
+            let found = match &val_set {
+                Some(_) => "has no freespace ground truth",
+                None => "is not there",
+            };
+            return Err(Error::Config(format!(
+                "selection = \"{metric}\" needs a validation split, and data.val_split {:?} \
+                 under {} {found}",
+                cfg.data.val_split,
+                cfg.data.root.display()
+            )));
+        }
         let mut skipped = Vec::new();
         for (split, set) in [
             (&cfg.data.train_split, Some(&*train_set)),
@@ -195,7 +185,7 @@ impl<'a> Trainer<'a> {
         let mut trainer = Trainer {
             cfg,
             quiet,
-            metric: SelectionMetric::for_validation(val_set.as_ref()),
+            metric,
             train_set,
             val_set,
             model,
@@ -246,7 +236,7 @@ impl<'a> Trainer<'a> {
         &mut self,
         epoch: usize,
         out_of_time: &dyn Fn() -> bool,
-    ) -> Result<(EpochSums, bool)> {
+    ) -> Result<(LossSums, bool)> {
         let cfg = self.cfg;
         let lr = self.schedule.lr(cfg.optim.lr, epoch);
         let schedule = &self.schedule;
@@ -267,7 +257,7 @@ impl<'a> Trainer<'a> {
         let prefix = format!("epoch {}/{}", epoch + 1, cfg.epochs);
         let bar = progress(self.quiet, planned as u64, &prefix);
         let epoch_start = Instant::now();
-        let mut sums = EpochSums::default();
+        let mut sums = LossSums::default();
         let mut pending = Vec::with_capacity(cfg.batch_size);
         let (mut seen, mut stopped) = (0, false);
         while seen < planned {
@@ -283,9 +273,9 @@ impl<'a> Trainer<'a> {
                 values,
                 transform,
                 grad_norms,
-            } = self.optimize(&batch, epoch, sums.steps)?;
+            } = self.optimize(&batch, epoch, sums.count)?;
             sums.add(&values);
-            let rate = (sums.steps * cfg.batch_size) as f64 / epoch_start.elapsed().as_secs_f64();
+            let rate = (sums.count * cfg.batch_size) as f64 / epoch_start.elapsed().as_secs_f64();
             bar.set_message(format!(
                 "loss {:.4} (ss {:.4} se {:.4} ce {:.4} sn {:.4}) {rate:.2} samples/s",
                 values.total, values.ss, values.se, values.ce, values.sn
@@ -324,6 +314,8 @@ impl<'a> Trainer<'a> {
         // The draws derive from (seed, step) alone, so a resumed run draws as a straight one.
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ self.step.wrapping_mul(0x9E37_79B9));
         let transform = Transform::draw(&mut rng, cfg.data.height, cfg.data.width);
+        let zoomed = maybe_look_up(batch, cfg.look_up_probability, &mut rng)?;
+        let batch = zoomed.as_ref().unwrap_or(batch);
         self.tape.clear();
         let input = StepInput {
             rgbd: &batch.rgbd,
@@ -375,7 +367,7 @@ impl<'a> Trainer<'a> {
 
     /// The epoch's checkpoints (`epoch_<n>` and `last` first, so that a failing validation
     /// loses no training), validation, `model_best` if it improved, and the epoch's log line.
-    fn finish_epoch(&mut self, epoch: usize, sums: &EpochSums) -> Result<()> {
+    fn finish_epoch(&mut self, epoch: usize, sums: &LossSums) -> Result<()> {
         let frames = self.cfg.recalibrate_batch_norm_frames;
         if frames > 0 {
             recalibrate_batch_norm(&self.model, &*self.train_set, frames)?;
@@ -416,7 +408,29 @@ impl<'a> Trainer<'a> {
                 });
                 (report.scores.iou, Some(record))
             }
-            _ => (sums.mean(sums.sum.total), None),
+            (Some(val), SelectionMetric::ValidationLoss) => {
+                let cfg = ValidationLossConfig {
+                    weights: self.cfg.loss,
+                    frame_statistics: self.cfg.frame_statistics,
+                    seed: self.cfg.seed,
+                    epoch,
+                    skip_bad_frames: self.cfg.data.skip_bad_frames,
+                };
+                let measured = validation_loss(&self.model, val, &cfg)?;
+                let split = &self.cfg.data.val_split;
+                let skipped = measured
+                    .skipped
+                    .iter()
+                    .map(|f| (split.clone(), f.clone()))
+                    .collect();
+                self.record_skipped(skipped)?;
+                let record = json!({
+                    "loss": measured.mean, "frames": measured.frames,
+                    "frame_statistics": self.cfg.frame_statistics,
+                });
+                (measured.mean.total, Some(record))
+            }
+            _ => (sums.mean().total, None),
         };
         if self.metric.improves(value, self.best) {
             self.best = Some(value);
@@ -425,24 +439,26 @@ impl<'a> Trainer<'a> {
             self.checkpoints
                 .save_last(&self.model, &self.optimizer, &state)?;
         }
-        let (s, mean) = (&sums.sum, |v: f64| sums.mean(v));
+        let mean = sums.mean();
         self.log.write(&json!({
-            "kind": "epoch", "epoch": epoch, "steps": sums.steps,
-            "mean_loss": {"ss": mean(s.ss), "se": mean(s.se), "ce": mean(s.ce), "sn": mean(s.sn), "total": mean(s.total)},
+            "kind": "epoch", "epoch": epoch, "steps": sums.count,
+            "mean_loss": mean,
             "metric": self.metric, "value": value, "best": self.best, "validation": validation,
         }))?;
         if !self.quiet {
-            let extra = validation.map_or(String::new(), |v| {
-                format!(
+            let extra = match (self.metric, validation) {
+                (SelectionMetric::Iou, Some(v)) => format!(
                     " (ground {:.4}, prediction std {:.4})",
                     v["ground_iou"].as_f64().unwrap_or(f64::NAN),
                     v["prediction_std"].as_f64().unwrap_or(f64::NAN)
-                )
-            });
+                ),
+                (_, Some(v)) => format!(" ({} frames)", v["frames"]),
+                (_, None) => String::new(),
+            };
             eprintln!(
                 "epoch {}: mean loss {:.4}, validation {} {value:.4}{extra}",
                 epoch + 1,
-                mean(s.total),
+                mean.total,
                 self.metric
             );
         }

@@ -446,6 +446,13 @@ impl OrfdDataset {
         Ok(before - self.frames.len())
     }
 
+    /// Keeps the first `max` frames.
+    pub fn truncate(&mut self, max: usize) {
+        self.frames.truncate(max);
+        self.report.frames = self.frames.len();
+        self.report.frames_with_poses = self.report.frames_with_poses.min(self.frames.len());
+    }
+
     /// All preprocessing of a frame at full resolution.
     pub fn frame_data(&self, index: usize) -> Result<FrameData> {
         let frame = self.frame(index)?;
