@@ -15,6 +15,7 @@ use ftfoot::data::{Calibration, Mask, OrfdConfig, OrfdDataset};
 use ftfoot::eval::row_prior::RowPrior;
 use ftfoot::formats::freespace::UNREACHABLE;
 use ftfoot::formats::image::read_gray;
+use ftfoot::world::writers::extras::ExtrasWriter;
 use ftfoot::world::Class;
 
 /// Per pixel, whether its ray points below the LiDAR frame's x-y plane.
@@ -64,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let raw = read_gray(gt_path)?;
         let below = below_horizon(&ds.calibration(i)?, truth.height, truth.width);
-        let class_file = class_path(&root, &frame.timestamp);
+        let class_file = class_path(&root, &args[2], &frame.timestamp);
         let class_image = Some(class_file)
             .filter(|p| p.is_file())
             .map(|p| read_gray(&p))
@@ -132,7 +133,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The world's per-pixel class image of a frame, written beside the layout.
-fn class_path(root: &Path, stem: &str) -> PathBuf {
-    root.join("world").join("class").join(format!("{stem}.png"))
+/// The world's per-pixel class image of a frame of `split`, written beside the layout.
+fn class_path(root: &Path, split: &str, stem: &str) -> PathBuf {
+    ExtrasWriter::dir(root, split)
+        .join("class")
+        .join(format!("{stem}.png"))
 }

@@ -1,6 +1,7 @@
 //! `generate` end to end on a small world: byte-identical output for the same options, the
 //! RELLIS-3D and ORFD layouts with the formats the loaders expect, and the world's extras.
 
+use ftfoot::world::writers::extras::ExtrasWriter;
 use ftfoot::world::{generate, CameraConfig, GenerateConfig, Layout, LidarConfig, WorldConfig};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -115,8 +116,8 @@ fn rellis_layout_has_the_reference_files_and_formats() {
     for key in ["x", "y", "z"] {
         assert!(yaml.contains(&format!("    {key}: ")));
     }
-    // Extras.
-    let w = out.join("world");
+    // Extras, in the sequence's own folder.
+    let w = ExtrasWriter::dir(&out, &cfg.sequence);
     for p in ["warthog", "atv", "small"] {
         let t = image::open(w.join(format!("traversability/{p}/frame000000-1600000000_000.png")))
             .unwrap()
@@ -168,7 +169,7 @@ fn orfd_layout_has_the_reference_files_and_formats() {
         .into_luma16();
     // Sparse LiDAR depth agrees with the dense ray-cast depth, except where beams pass
     // through reeds (class 35) that the camera sees.
-    let class = image::open(out.join(format!("world/class/{ts}.png")))
+    let class = image::open(ExtrasWriter::dir(&out, &cfg.split).join(format!("class/{ts}.png")))
         .unwrap()
         .into_luma8();
     let (mut lit, mut agree) = (0, 0);
@@ -212,4 +213,33 @@ fn orfd_layout_has_the_reference_files_and_formats() {
     assert_eq!(pose.lines().count(), 6);
     assert!(pose.lines().all(|l| l.split(',').count() == 16));
     std::fs::remove_dir_all(out).unwrap();
+}
+
+#[test]
+fn splits_generated_into_one_root_keep_their_own_extras() {
+    let out = temp_dir("splits");
+    let mut routes = Vec::new();
+    for (split, seed) in [("training", 2), ("validation", 3)] {
+        let mut cfg = small_config(Layout::Orfd, seed);
+        cfg.frames = 2;
+        cfg.split = split.into();
+        generate(&cfg, &out, &|_| {}).unwrap();
+        routes.push((split, seed));
+    }
+    let read = |split: &str, file: &str| std::fs::read(ExtrasWriter::dir(&out, split).join(file));
+    for (split, seed) in routes {
+        let config = String::from_utf8(read(split, "generate.json").unwrap()).unwrap();
+        assert!(
+            config.contains(&format!("\"seed\": {seed}")),
+            "{split}: {config}"
+        );
+    }
+    for file in ["driven_path.csv", "costmap/warthog.png"] {
+        assert_ne!(
+            read("training", file).unwrap(),
+            read("validation", file).unwrap(),
+            "{file}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }

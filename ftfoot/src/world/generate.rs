@@ -243,7 +243,11 @@ pub fn generate(
             cfg.seed,
         )?
         .every(cfg.frame_every);
-    let extras = ExtrasWriter::create(out, &ALL_PLATFORMS, cfg.layout == Layout::Rellis)?;
+    let set = match cfg.layout {
+        Layout::Orfd => &cfg.split,
+        Layout::Rellis => &cfg.sequence,
+    };
+    let extras = ExtrasWriter::create(out, set, &ALL_PLATFORMS, cfg.layout == Layout::Rellis)?;
     let config_text = serde_json::to_string_pretty(cfg).unwrap_or_default();
     write_file(&extras.path("generate.json"), config_text.as_bytes())?;
     extras.write_costmaps(&prepared.world, &prepared.travs)?;

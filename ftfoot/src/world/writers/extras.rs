@@ -1,21 +1,23 @@
-//! The world's own outputs beside the standard layouts, under `<out>/world/`:
+//! The world's own outputs beside the standard layouts, under `<out>/world/<set>/`, where the
+//! set is the ORFD split or the RELLIS sequence: splits generated into one root keep their own
+//! (their frames share time stamps, and each has its own map and route):
 //!
 //! ```text
-//! world/README.md                       this list
-//! world/generate.json                   the configuration that produced the data
-//! world/summary.json                    class fractions, passable fractions, route length
-//! world/traversability/<platform>/<stem>.png  L8 per pixel: 255 traversable, 0 not, 128 sky/void
-//! world/class/<stem>.png                L8 class id per pixel (RELLIS ids; 35 reeds, 36 rock, 37 gravel)
-//! world/normal/<stem>.png               RGB8 camera-frame unit normal, (n + 1) / 2 · 255;
-//!                                       0,0,0 where nothing was hit
-//! world/depth/<stem>.png                uint16 camera depth, metres x 256 (RELLIS layout only;
-//!                                       ORFD has it as dense_depth)
-//! world/costmap/<platform>.png          L8 top-down ground-truth cost, value = cost · 255:
-//!                                       < 128 passable (0 best), 255 blocked. Pixel (col i,
-//!                                       row j) is world (i · cell, j · cell): row 0 is south.
-//! world/costmap/height.png              uint16 ground height, (h − min) · 1000 (mm), same grid
-//! world/costmap/meta.json               cell size, grid size, height offset, file list
-//! world/driven_path.csv                 frame, x, y, z, yaw (world frame), col, row (cost map)
+//! world/<set>/README.md                               this list
+//! world/<set>/generate.json                           the configuration that produced the data
+//! world/<set>/summary.json                            class fractions, passable fractions, route length
+//! world/<set>/traversability/<platform>/<stem>.png    L8 per pixel: 255 traversable, 0 not, 128 sky/void
+//! world/<set>/class/<stem>.png                        L8 class id per pixel (RELLIS ids; 35 reeds, 36 rock, 37 gravel)
+//! world/<set>/normal/<stem>.png                       RGB8 camera-frame unit normal, (n + 1) / 2 · 255;
+//!                                                     0,0,0 where nothing was hit
+//! world/<set>/depth/<stem>.png                        uint16 camera depth, metres x 256 (RELLIS layout only;
+//!                                                     ORFD has it as dense_depth)
+//! world/<set>/costmap/<platform>.png                  L8 top-down ground-truth cost, value = cost · 255:
+//!                                                     < 128 passable (0 best), 255 blocked. Pixel (col i,
+//!                                                     row j) is world (i · cell, j · cell): row 0 is south.
+//! world/<set>/costmap/height.png                      uint16 ground height, (h − min) · 1000 (mm), same grid
+//! world/<set>/costmap/meta.json                       cell size, grid size, height offset, file list
+//! world/<set>/driven_path.csv                         frame, x, y, z, yaw (world frame), col, row (cost map)
 //! ```
 //! `<stem>` is the image file's stem in the chosen layout (RELLIS `frame000012-…`, ORFD
 //! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
@@ -32,10 +34,10 @@ use crate::world::WorldError;
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 
-/// The README written into `world/`.
+/// The README written into each extras folder.
 pub const README: &str = include_str!("extras_readme.md");
 
-/// Writes the `world/` folder.
+/// Writes one set's extras folder.
 pub struct ExtrasWriter {
     dir: PathBuf,
     platforms: Vec<PlatformKind>,
@@ -43,13 +45,19 @@ pub struct ExtrasWriter {
 }
 
 impl ExtrasWriter {
-    /// Create `<out>/world` and its sub-folders.
+    /// The extras folder of the set (ORFD split or RELLIS sequence) `set` under `out`.
+    pub fn dir(out: &Path, set: &str) -> PathBuf {
+        out.join("world").join(set)
+    }
+
+    /// Create [`ExtrasWriter::dir`] and its sub-folders.
     pub fn create(
         out: &Path,
+        set: &str,
         platforms: &[PlatformKind],
         write_depth: bool,
     ) -> Result<Self, WorldError> {
-        let dir = out.join("world");
+        let dir = Self::dir(out, set);
         for p in platforms {
             create_dir(&dir.join("traversability").join(p.name()))?;
         }
@@ -67,7 +75,7 @@ impl ExtrasWriter {
         })
     }
 
-    /// Path of a file inside `world/`.
+    /// Path of a file inside the extras folder.
     pub fn path(&self, name: &str) -> PathBuf {
         self.dir.join(name)
     }
