@@ -151,12 +151,10 @@ impl TrainArgs {
 }
 
 fn parse_variant(v: &str) -> Result<Variant> {
-    match v.to_ascii_uppercase().as_str() {
-        "GFL4" => Ok(Variant::Gfl4),
-        "GUIDE4" => Ok(Variant::Guide4),
-        "STANDARD4" => Ok(Variant::Standard4),
-        _ => Err(Error::UnknownVariant(v.into())),
-    }
+    Variant::ALL
+        .into_iter()
+        .find(|known| known.name().eq_ignore_ascii_case(v))
+        .ok_or_else(|| Error::UnknownVariant(v.into()))
 }
 
 pub fn run_train(a: &TrainArgs) -> Result<()> {

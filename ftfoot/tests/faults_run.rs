@@ -27,16 +27,10 @@ fn world(name: &str) -> PathBuf {
 }
 
 fn ftfoot(args: &[&str]) -> Output {
-    ftfoot_with(args, &[])
-}
-
-fn ftfoot_with(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ftfoot"));
-    cmd.args(args);
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    cmd.output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_ftfoot"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn stderr(out: &Output) -> String {
@@ -60,26 +54,39 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// `train` at 48 x 80 for `epochs` epochs of 2 steps, plus `extra` arguments.
+/// `ftfoot train` at 48 x 80 for `epochs` epochs of 2 steps, plus `extra` arguments.
+fn train_command(base: &Path, out: &Path, epochs: usize, extra: &[&str]) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ftfoot"));
+    cmd.arg("train")
+        .arg("--data")
+        .arg(base.join("world"))
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--height",
+            "48",
+            "--width",
+            "80",
+            "--max-steps-per-epoch",
+            "2",
+        ])
+        .args(["--epochs", &epochs.to_string()])
+        .args(extra);
+    cmd
+}
+
 fn train(base: &Path, out: &Path, epochs: usize, extra: &[&str]) -> Output {
-    let (epochs, data) = (epochs.to_string(), base.join("world"));
-    let mut args = vec![
-        "train",
-        "--data",
-        s(&data),
-        "--out",
-        s(out),
-        "--height",
-        "48",
-        "--width",
-        "80",
-        "--epochs",
-        &epochs,
-        "--max-steps-per-epoch",
-        "2",
-    ];
-    args.extend_from_slice(extra);
-    ftfoot(&args)
+    train_command(base, out, epochs, extra).output().unwrap()
+}
+
+/// The first file of `dir` (the one a fault is injected into).
+fn first_file(dir: &Path) -> PathBuf {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
 }
 
 fn write(path: &Path, text: &str) {
@@ -447,12 +454,7 @@ fn a_bad_validation_frame_loses_no_epoch_and_is_skipped_on_request() {
     // A depth image cut after its header: its size reads, so it is found only when the
     // frame loads, after the epoch has trained.
     let depth_dir = base.join("world/Final_Dataset/validation/sparse_depth");
-    let victim = std::fs::read_dir(&depth_dir)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let victim = first_file(&depth_dir);
     let bytes = std::fs::read(&victim).unwrap();
     std::fs::write(&victim, &bytes[..100]).unwrap();
     let failed = train(&base, &out, 1, &[]);
@@ -485,12 +487,7 @@ fn a_bad_validation_frame_loses_no_epoch_and_is_skipped_on_request() {
 fn a_bad_training_frame_found_while_opening_is_named_and_skipped_on_request() {
     let base = world("opening");
     let images = base.join("world/Final_Dataset/training/image_data");
-    let victim = std::fs::read_dir(&images)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let victim = first_file(&images);
     write(&victim, "");
     let out = base.join("run");
     fails_with(&train(&base, &out, 1, &[]), &[s(&victim), "empty file"]);
@@ -517,23 +514,7 @@ fn a_bad_training_frame_found_while_opening_is_named_and_skipped_on_request() {
 fn one_worker_thread_trains_without_hanging() {
     let base = world("one-thread");
     let out = base.join("run");
-    let data = base.join("world");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ftfoot"))
-        .args([
-            "train",
-            "--data",
-            s(&data),
-            "--out",
-            s(&out),
-            "--height",
-            "48",
-            "--width",
-            "80",
-            "--epochs",
-            "1",
-            "--max-steps-per-epoch",
-            "2",
-        ])
+    let mut child = train_command(&base, &out, 1, &[])
         .env("RAYON_NUM_THREADS", "1")
         .stderr(std::process::Stdio::null())
         .spawn()

@@ -81,6 +81,28 @@ pub struct SkippedFrame {
     pub error: String,
 }
 
+/// A load's result under the `skip_bad_frames` rule: with `skip`, a failed frame is listed
+/// in `skipped` (named, with its error) and `Ok(None)` returned; without it the error is.
+pub fn skip_if_bad<S: FrameSource + ?Sized>(
+    source: &S,
+    index: usize,
+    result: Result<Sample>,
+    skip: bool,
+    skipped: &mut Vec<SkippedFrame>,
+) -> Result<Option<Sample>> {
+    match result {
+        Ok(sample) => Ok(Some(sample)),
+        Err(error) if skip => {
+            skipped.push(SkippedFrame {
+                name: source.frame_name(index),
+                error: error.to_string(),
+            });
+            Ok(None)
+        }
+        Err(error) => Err(error),
+    }
+}
+
 /// The plan of one epoch: frame order and flips, fixed by (seed, epoch).
 pub fn epoch_plan(
     len: usize,
@@ -193,16 +215,13 @@ impl<S: FrameSource> Iterator for EpochLoader<S> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            let position = self.next_yield;
-            match self.take_next()? {
-                Err(error) if self.skip_bad_frames => {
-                    let index = self.plan[position].0;
-                    self.skipped.push(SkippedFrame {
-                        name: self.source.frame_name(index),
-                        error: error.to_string(),
-                    });
-                }
-                other => return Some(other),
+            let index = self.plan.get(self.next_yield)?.0;
+            let result = self.take_next()?;
+            let skip = self.skip_bad_frames;
+            match skip_if_bad(&*self.source, index, result, skip, &mut self.skipped) {
+                Ok(Some(sample)) => return Some(Ok(sample)),
+                Ok(None) => continue,
+                Err(error) => return Some(Err(error)),
             }
         }
     }

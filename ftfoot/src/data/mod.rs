@@ -36,7 +36,7 @@ pub use datasets::orfd::{OrfdConfig, OrfdDataset};
 pub use datasets::rellis::{RellisConfig, RellisDataset};
 pub use datasets::report::{Problem, ScanReport};
 pub use error::{DataError, Result};
-pub use loader::{prepare_all, EpochLoader, FrameSource, LoaderConfig, SkippedFrame};
+pub use loader::{prepare_all, skip_if_bad, EpochLoader, FrameSource, LoaderConfig, SkippedFrame};
 pub use mask::Mask;
 pub use preprocess::depth::{Collision, DepthScale};
 pub use preprocess::footprint::{footprint_mask, FootprintConfig};

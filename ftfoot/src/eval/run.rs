@@ -12,7 +12,7 @@ use autograd::{Float, Tape, Tensor};
 use indicatif::ProgressBar;
 use serde::Serialize;
 
-use crate::data::{FrameSource, Mask, Sample, SkippedFrame, Source};
+use crate::data::{skip_if_bad, FrameSource, Mask, Sample, SkippedFrame, Source};
 use crate::error::{Error, Result};
 use crate::eval::geometry::slope_plane;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
@@ -261,16 +261,9 @@ fn score_frames(
     let (mut frames, mut skipped, mut footprint_frames) = (0, Vec::new(), 0);
     for i in 0..split.len() {
         bar.inc(1);
-        let sample = match split.load_sample(i, false, 0) {
-            Ok(sample) => sample,
-            Err(error) if cfg.skip_bad_frames => {
-                skipped.push(SkippedFrame {
-                    name: split.frame_name(i),
-                    error: error.to_string(),
-                });
-                continue;
-            }
-            Err(error) => return Err(error.into()),
+        let loaded = split.load_sample(i, false, 0);
+        let Some(sample) = skip_if_bad(split, i, loaded, cfg.skip_bad_frames, &mut skipped)? else {
+            continue;
         };
         let Some(truth) = sample.freespace.as_ref() else {
             continue;

@@ -18,6 +18,17 @@ pub enum Variant {
 }
 
 impl Variant {
+    pub const ALL: [Variant; 3] = [Variant::Gfl4, Variant::Guide4, Variant::Standard4];
+
+    /// The reference's name, as configs and checkpoints spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Gfl4 => "GFL4",
+            Variant::Guide4 => "GUIDE4",
+            Variant::Standard4 => "STANDARD4",
+        }
+    }
+
     pub fn fusion(self) -> FusionKind {
         match self {
             Variant::Gfl4 => FusionKind::Gfl,
@@ -62,6 +73,18 @@ impl ModelConfig {
             BnConfig::torch()
         } else {
             BnConfig::reference()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_variant_is_named_as_configs_spell_it() {
+        for v in Variant::ALL {
+            assert_eq!(serde_json::to_value(v).unwrap(), v.name());
         }
     }
 }

@@ -8,7 +8,7 @@ use layers::optim::{Optimizer, ParamGroup};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::{memory, FtFoot, ModelConfig, Variant};
+use crate::model::{memory, FtFoot, ModelConfig};
 use crate::train::config::TrainConfig;
 
 /// Where a run stood when a checkpoint was written: the header metadata of every checkpoint
@@ -196,14 +196,11 @@ pub fn resume(
 
 /// What makes a saved model another than the asked one, in words, or `None`.
 fn model_difference(saved: &ModelConfig, asked: &ModelConfig) -> Option<String> {
-    let name = |v: Variant| {
-        serde_json::to_value(v).map_or(format!("{v:?}"), |j| j.as_str().unwrap_or("?").into())
-    };
     if saved.variant != asked.variant {
         return Some(format!(
             "a {} model, the config asks for {}",
-            name(saved.variant),
-            name(asked.variant)
+            saved.variant.name(),
+            asked.variant.name()
         ));
     }
     if saved.base_channels != asked.base_channels {

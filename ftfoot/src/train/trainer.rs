@@ -134,16 +134,6 @@ impl<'a> Trainer<'a> {
                 cfg.data.root.display()
             )));
         }
-        let mut skipped = Vec::new();
-        for (split, set) in [
-            (&cfg.data.train_split, Some(&*train_set)),
-            (&cfg.data.val_split, val_set.as_ref()),
-        ] {
-            for frame in set.map_or(&[][..], |s| s.skipped_at_open()) {
-                skipped.push((split.clone(), frame.clone()));
-            }
-        }
-
         let model = FtFoot::<f32>::new(cfg.model)?;
         let mut optimizer = Optimizer::no_decay_for_1d(
             Rule::adamw(),
@@ -202,18 +192,26 @@ impl<'a> Trainer<'a> {
             epochs_done,
             skipped: Vec::new(),
         };
-        trainer.record_skipped(skipped)?;
+        let train_skipped = trainer.train_set.skipped_at_open().to_vec();
+        trainer.record_skipped(&cfg.data.train_split, &train_skipped)?;
+        if let Some(val) = trainer
+            .val_set
+            .as_ref()
+            .map(|v| v.skipped_at_open().to_vec())
+        {
+            trainer.record_skipped(&cfg.data.val_split, &val)?;
+        }
         Ok(trainer)
     }
 
     /// Adds frames skipped as bad to the run's report file (split, frame, what failed).
-    fn record_skipped(&mut self, frames: Vec<(String, SkippedFrame)>) -> Result<()> {
+    fn record_skipped(&mut self, split: &str, frames: &[SkippedFrame]) -> Result<()> {
         if frames.is_empty() {
             return Ok(());
         }
         let path = self.cfg.out.join(SKIPPED_FRAMES_FILE);
         let mut text = String::new();
-        for (split, f) in &frames {
+        for f in frames {
             text.push_str(&format!(
                 "{split}\t{}\t{}\n",
                 f.name,
@@ -226,7 +224,8 @@ impl<'a> Trainer<'a> {
             .open(&path)
             .map_err(Error::io("open", &path))?;
         std::io::Write::write_all(&mut file, text.as_bytes()).map_err(Error::io("write", &path))?;
-        self.skipped.extend(frames);
+        let tagged = frames.iter().map(|f| (split.to_string(), f.clone()));
+        self.skipped.extend(tagged);
         Ok(())
     }
 
@@ -296,13 +295,7 @@ impl<'a> Trainer<'a> {
             }
         }
         bar.finish_and_clear();
-        let split = &cfg.data.train_split;
-        let skipped = loader
-            .skipped()
-            .iter()
-            .map(|f| (split.clone(), f.clone()))
-            .collect();
-        self.record_skipped(skipped)?;
+        self.record_skipped(&cfg.data.train_split, loader.skipped())?;
         self.epochs_done = epoch + 1;
         Ok((sums, stopped))
     }
@@ -392,13 +385,7 @@ impl<'a> Trainer<'a> {
                     ..EvalConfig::default()
                 };
                 let report = evaluate(&self.model, val, &cfg, self.quiet)?;
-                let split = &self.cfg.data.val_split;
-                let skipped = report
-                    .skipped
-                    .iter()
-                    .map(|f| (split.clone(), f.clone()))
-                    .collect();
-                self.record_skipped(skipped)?;
+                self.record_skipped(&self.cfg.data.val_split, &report.skipped)?;
                 let record = json!({
                     "iou": report.scores.iou, "ground_iou": report.ground_scores.iou,
                     "frame_statistics": self.cfg.frame_statistics,
@@ -417,13 +404,7 @@ impl<'a> Trainer<'a> {
                     skip_bad_frames: self.cfg.data.skip_bad_frames,
                 };
                 let measured = validation_loss(&self.model, val, &cfg)?;
-                let split = &self.cfg.data.val_split;
-                let skipped = measured
-                    .skipped
-                    .iter()
-                    .map(|f| (split.clone(), f.clone()))
-                    .collect();
-                self.record_skipped(skipped)?;
+                self.record_skipped(&self.cfg.data.val_split, &measured.skipped)?;
                 let record = json!({
                     "loss": measured.mean, "frames": measured.frames,
                     "frame_statistics": self.cfg.frame_statistics,

@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::data::loader::epoch_plan;
-use crate::data::{FrameSource, LoaderConfig, SkippedFrame, Source};
+use crate::data::{skip_if_bad, FrameSource, LoaderConfig, SkippedFrame, Source};
 use crate::error::Result;
 use crate::eval::normalisation::Normalisation;
 use crate::loss::LossWeights;
@@ -64,16 +64,10 @@ pub fn validation_loss(
     );
     let (mut sums, mut skipped) = (LossSums::default(), Vec::new());
     for (index, flip, load_seed) in plan {
-        let sample = match split.load_sample(index, flip, load_seed) {
-            Ok(sample) => sample,
-            Err(error) if cfg.skip_bad_frames => {
-                skipped.push(SkippedFrame {
-                    name: split.frame_name(index),
-                    error: error.to_string(),
-                });
-                continue;
-            }
-            Err(error) => return Err(error.into()),
+        let loaded = split.load_sample(index, flip, load_seed);
+        let skip = cfg.skip_bad_frames;
+        let Some(sample) = skip_if_bad(split, index, loaded, skip, &mut skipped)? else {
+            continue;
         };
         let batch = Batch::stack(std::slice::from_ref(&sample))?;
         // Another stream than the training steps' (which mix the step count into the seed).
