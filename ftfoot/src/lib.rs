@@ -7,6 +7,7 @@ pub mod eval;
 pub mod formats;
 pub mod loss;
 pub mod model;
+pub mod planning;
 pub mod train;
 pub mod world;
 

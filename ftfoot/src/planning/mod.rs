@@ -1,0 +1,6 @@
+//! Planning on traversability: per-frame predictions accumulated into a global cost map,
+//! paths planned on it, and simulated platforms driving them.
+//!
+//! - `grid`: the top-down grid geometry and cost grids every step shares.
+
+pub mod grid;
