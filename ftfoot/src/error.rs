@@ -11,6 +11,10 @@ pub enum Error {
     #[error(transparent)]
     World(#[from] crate::world::WorldError),
     #[error(transparent)]
+    Planning(#[from] crate::planning::PlanningError),
+    #[error(transparent)]
+    Plot(#[from] crate::plotting::PlotError),
+    #[error(transparent)]
     Layers(#[from] layers::Error),
     #[error(transparent)]
     Tensor(#[from] autograd::Error),

@@ -8,6 +8,7 @@ pub mod formats;
 pub mod loss;
 pub mod model;
 pub mod planning;
+pub mod plotting;
 pub mod train;
 pub mod world;
 

@@ -38,6 +38,8 @@ enum Command {
     Eval(ftfoot::cli::EvalArgs),
     /// Write traversability maps and overlays for a split, and time the forward pass.
     Predict(ftfoot::cli::PredictArgs),
+    /// Accumulate one method's traversability over a world split into a global cost map.
+    Costmap(ftfoot::cli::planning::CostmapArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -197,6 +199,7 @@ fn main() -> ExitCode {
 fn run(cli: &Cli) -> ExitCode {
     let result = match &cli.command {
         Command::Generate(a) => run_generate(a),
+        Command::Costmap(a) => ftfoot::cli::planning::run_costmap(a),
         Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(ftfoot::Error::from),
         Command::Train(a) => ftfoot::cli::run_train(a),
         Command::Eval(a) => ftfoot::cli::run_eval(a),

@@ -12,17 +12,18 @@ use crate::data::preprocess::normals::NormalPoint;
 const PAINT_HALF: usize = 3;
 
 /// Per pixel of a `height x width` image, whether a normal within `PAINT_HALF` pixels (the
-/// last painted wins) is within `max_slope_deg` of `up`. Normals are (n_row, n_col, n_depth)
-/// in camera coordinates, `up` is (x right, y down, z forward).
+/// last painted wins) is within `max_slope_deg` of `up`; `None` where no normal reaches (the
+/// freespace score counts those as not traversable, a cost map as unseen). Normals are
+/// (n_row, n_col, n_depth) in camera coordinates, `up` is (x right, y down, z forward).
 pub fn slope_plane(
     normals: &[NormalPoint],
     up: &Vector3<f64>,
     max_slope_deg: f64,
     height: usize,
     width: usize,
-) -> Vec<bool> {
+) -> Vec<Option<bool>> {
     let min_cos = max_slope_deg.to_radians().cos();
-    let mut plane = vec![false; height * width];
+    let mut plane = vec![None; height * width];
     for p in normals {
         let n = p.normal;
         let cos = (n[0] as f64 * up.y + n[1] as f64 * up.x + n[2] as f64 * up.z).abs();
@@ -30,7 +31,7 @@ pub fn slope_plane(
         let (r, c) = (p.row as usize, p.col as usize);
         for row in r.saturating_sub(PAINT_HALF)..(r + PAINT_HALF + 1).min(height) {
             for col in c.saturating_sub(PAINT_HALF)..(c + PAINT_HALF + 1).min(width) {
-                plane[row * width + col] = flat;
+                plane[row * width + col] = Some(flat);
             }
         }
     }
@@ -55,10 +56,11 @@ mod tests {
             point(2, 2, [-1.0, 0.0, 0.0]),
             point(2, 12, [-t.cos(), 0.0, -t.sin()]),
         ];
-        let at = |plane: &[bool], r: usize, c: usize| plane[r * 16 + c];
+        let at = |plane: &[Option<bool>], r: usize, c: usize| plane[r * 16 + c] == Some(true);
         let strict = slope_plane(&normals, &up, 25.0, 6, 16);
         assert!(at(&strict, 2, 2) && at(&strict, 5, 5) && !at(&strict, 2, 12));
-        assert!(!at(&strict, 2, 7), "no normal reaches column 7");
+        assert_eq!(strict[2 * 16 + 7], None, "no normal reaches column 7");
+        assert_eq!(strict[2 * 16 + 12], Some(false));
         let loose = slope_plane(&normals, &up, 35.0, 6, 16);
         assert!(at(&loose, 2, 12) && at(&loose, 0, 15));
     }

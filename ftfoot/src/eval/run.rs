@@ -300,7 +300,10 @@ fn score_frames(
             foot.add(&truth_px, &footprint, &ground);
             footprint_frames += usize::from(sample.footprint.is_some());
             let slope = match split.metric_normals_and_up(i)? {
-                Some((normals, up)) => slope_plane(&normals, &up, cfg.max_slope_deg, h, w),
+                Some((normals, up)) => slope_plane(&normals, &up, cfg.max_slope_deg, h, w)
+                    .into_iter()
+                    .map(|flat| flat == Some(true))
+                    .collect(),
                 None => vec![false; h * w],
             };
             geo.add(&truth_px, &slope, &ground);
@@ -353,7 +356,7 @@ fn row_oracle(truths: &[(Mask, Vec<bool>)]) -> Result<Tally> {
     Ok(tally)
 }
 
-fn footprint_plane(s: &Sample) -> Vec<bool> {
+pub(crate) fn footprint_plane(s: &Sample) -> Vec<bool> {
     match &s.footprint {
         Some(f) => f.iter().map(|&v| v > 0).collect(),
         None => vec![false; s.height * s.width],
@@ -361,7 +364,7 @@ fn footprint_plane(s: &Sample) -> Vec<bool> {
 }
 
 /// A (sample height x width) plane brought to the ground truth's size by nearest neighbour.
-fn nearest_up(plane: &[bool], s: &Sample, h: usize, w: usize) -> Vec<bool> {
+pub(crate) fn nearest_up(plane: &[bool], s: &Sample, h: usize, w: usize) -> Vec<bool> {
     let mut out = Vec::with_capacity(h * w);
     for r in 0..h {
         let sr = (r * s.height / h).min(s.height - 1);

@@ -2,5 +2,19 @@
 //! paths planned on it, and simulated platforms driving them.
 //!
 //! - `grid`: the top-down grid geometry and cost grids every step shares.
+//! - `world_truth`: the procedural world's true cost maps, ground and driven route.
+//! - `views`: each method's per-frame traversability (model, geometry, footprint, truth).
+//! - `accumulate`: per-frame traversability, depth and pose -> the global cost map.
+//! - `costmap`: one method's map over a run of frames, and its agreement with the truth.
+//! - `figure`: a cost map with paths over it, axes in metres and a legend.
+//! - `error`: what can go wrong, naming the file or setting.
 
+pub mod accumulate;
+pub mod costmap;
+pub mod error;
+pub mod figure;
 pub mod grid;
+pub mod views;
+pub mod world_truth;
+
+pub use error::PlanningError;

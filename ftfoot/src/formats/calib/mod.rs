@@ -51,6 +51,22 @@ impl Calibration {
     pub fn to_camera(&self, point: &Vector3<f64>) -> Vector3<f64> {
         (self.lidar_to_camera * point.push(1.0)).xyz()
     }
+
+    /// Inverse of [`Calibration::to_camera`]; `None` when the extrinsic is singular.
+    pub fn camera_to_lidar(&self) -> Option<Matrix4<f64>> {
+        self.lidar_to_camera.try_inverse()
+    }
+
+    /// The camera-frame point at `depth` metres along the ray through the centre of pixel
+    /// (col, row), the inverse of the projection up to the pixel's truncation (the same
+    /// pixel-centre rule as [`super::pinhole::Pinhole::ray`]).
+    pub fn back_project(&self, col: usize, row: usize, depth: f64) -> Vector3<f64> {
+        let k = &self.intrinsics;
+        let (fx, fy, cx, cy, skew) = (k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)], k[(0, 1)]);
+        let y = (row as f64 + 0.5 - cy) / fy;
+        let x = (col as f64 + 0.5 - cx - skew * y) / fx;
+        Vector3::new(x * depth, y * depth, depth)
+    }
 }
 
 /// Parses a number of a calibration file; NaN and infinities are errors.
@@ -73,4 +89,24 @@ fn check_focal_lengths(path: &std::path::Path, line: usize, fx: f64, fy: f64) ->
         line,
         format!("focal lengths must be positive, found fx = {fx}, fy = {fy}"),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Translation3};
+
+    #[test]
+    fn back_projection_inverts_the_projection_at_pixel_centres() {
+        let rot = Rotation3::from_euler_angles(-1.5, 0.1, -1.6);
+        let t = Translation3::new(0.1, -0.3, 0.2).to_homogeneous() * rot.to_homogeneous();
+        let calib = Calibration::from_pinhole(410.0, 395.0, 161.0, 92.5, t);
+        for (col, row, depth) in [(0, 0, 1.0), (160, 90, 7.5), (319, 179, 31.0)] {
+            let cam = calib.back_project(col, row, depth);
+            let lidar = calib.camera_to_lidar().unwrap() * cam.push(1.0);
+            let p = calib.project(&lidar.xyz(), 180, 320).unwrap();
+            assert_eq!((p.col, p.row), (col, row));
+            assert!((p.u - (col as f64 + 0.5)).abs() < 1e-9 && (p.depth - depth).abs() < 1e-9);
+        }
+    }
 }

@@ -22,6 +22,7 @@
 //! `<stem>` is the image file's stem in the chosen layout (RELLIS `frame000012-…`, ORFD
 //! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
 
+use crate::formats::cost_map::CostMapMeta;
 use crate::formats::depth_png::write_depth_png;
 use crate::formats::files::{create_dir, write_file};
 use crate::formats::image::{write_gray16_png, write_gray_png, write_rgb_png};
@@ -152,22 +153,19 @@ impl ExtrasWriter {
             .map(|&h| ((h - lo) * 1000.0).round().clamp(0.0, 65535.0) as u16)
             .collect();
         write_gray16_png(&self.dir.join("costmap").join("height.png"), &mm, nx, ny)?;
-        let meta = serde_json::json!({
-            "cell_m": g.cell,
-            "cols": nx,
-            "rows": ny,
-            "origin_m": [0.0, 0.0],
-            "pixel": "col i, row j = world (i * cell_m, j * cell_m); row 0 is south",
-            "cost": "value / 255; below 0.5 passable, 1.0 blocked",
-            "height_offset_m": lo,
-            "height_scale": "height_m = value / 1000 + height_offset_m",
-            "cost_maps": files,
-        });
-        let text = serde_json::to_string_pretty(&meta).unwrap_or_default();
-        Ok(write_file(
-            &self.dir.join("costmap").join("meta.json"),
-            text.as_bytes(),
-        )?)
+        let meta = CostMapMeta {
+            cell_m: g.cell as f64,
+            cols: g.nx,
+            rows: g.ny,
+            origin_m: [0.0, 0.0],
+            pixel: CostMapMeta::PIXEL.into(),
+            cost: "L8 value / 255; below 0.5 passable, 1.0 blocked. height.png: L16, \
+                   height_m = value / 1000 + height_offset_m"
+                .into(),
+            height_offset_m: Some(lo as f64),
+            cost_maps: files,
+        };
+        Ok(meta.write(&self.dir.join("costmap").join("meta.json"))?)
     }
 
     /// The driven path as CSV, one row per frame.

@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+pub mod planning;
+
 use clap::Args;
 use serde_json::json;
 
@@ -204,7 +206,7 @@ fn skipped_summary(names: &[String], report: &std::path::Path) -> String {
 
 /// Creates `dir` and checks that a file can be written into it, before a long run that
 /// would only then find out.
-fn writable_folder(dir: &std::path::Path) -> Result<()> {
+pub(crate) fn writable_folder(dir: &std::path::Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(Error::io("create", dir))?;
     let probe = dir.join(".ftfoot-write-check");
     std::fs::write(&probe, b"").map_err(Error::io("write into", dir))?;

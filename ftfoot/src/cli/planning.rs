@@ -1,0 +1,235 @@
+//! The planning half of the command line: `costmap` (one method's global map of a split,
+//! compared with the world's truth) and, in `benchmark`, `plan` and `benchmark-planning`.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use indicatif::ProgressBar;
+
+use super::writable_folder;
+use crate::data::{DataConfig, DatasetLayout, FootprintHeights, Source};
+use crate::error::{Error, Result};
+use crate::formats::cost_map::{write_cost_l16, CostMapMeta};
+use crate::planning::accumulate::AccumulateConfig;
+use crate::planning::costmap::{agreement, build_maps};
+use crate::planning::figure::{cost_map_figure, MapLayer};
+use crate::planning::grid::CostGrid;
+use crate::planning::views::{Method, WorldFrames};
+use crate::planning::world_truth::WorldTruth;
+use crate::train::checkpointing::load_trained;
+use crate::world::writers::extras::ExtrasWriter;
+use crate::world::PlatformKind;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    /// A trained checkpoint (`--checkpoint`).
+    Model,
+    /// LiDAR normals within the platform's slope limit.
+    Geometry,
+    /// The footprint mask alone.
+    Footprint,
+    /// The world's per-pixel ground truth.
+    Truth,
+}
+
+#[derive(Args)]
+pub struct CostmapArgs {
+    /// A procedural world root in the ORFD layout (`ftfoot generate --layout orfd`).
+    #[arg(long)]
+    pub data: PathBuf,
+    #[arg(long, default_value = "testing")]
+    pub split: String,
+    #[arg(long, value_enum, default_value = "truth")]
+    pub method: MethodArg,
+    /// The checkpoint of `--method model`.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Whose ground truth (and slope limit) the map is compared with.
+    #[arg(long, default_value = "warthog")]
+    pub platform: String,
+    /// Frames `FIRST..END` of the split (default: all).
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// Grid cell, metres.
+    #[arg(long, default_value_t = 0.1)]
+    pub cell_m: f64,
+    /// Where cost.png, meta.json, costmap.png and agreement.json go.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// The platform named on the command line.
+pub fn platform_named(name: &str) -> Result<PlatformKind> {
+    PlatformKind::from_name(name)
+        .ok_or_else(|| Error::Config(format!("unknown platform {name:?}: warthog, atv or small")))
+}
+
+/// A frame range `A..B` within `len` frames.
+pub fn frame_range(spec: Option<&str>, len: usize) -> Result<std::ops::Range<usize>> {
+    let Some(spec) = spec else { return Ok(0..len) };
+    let bad = || {
+        Error::Config(format!(
+            "--frames {spec:?}: expected FIRST..END within 0..{len}"
+        ))
+    };
+    let (a, b) = spec.split_once("..").ok_or_else(bad)?;
+    let (a, b): (usize, usize) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a >= b || b > len {
+        return Err(bad());
+    }
+    Ok(a..b)
+}
+
+/// Opens a world split for maps: the sample size of `trained` (or the world's own camera
+/// size), footprints under each future pose (the ground actually driven).
+pub fn open_world(root: &Path, split: &str, trained: Option<&DataConfig>) -> Result<WorldFrames> {
+    let mut data = trained.cloned().unwrap_or_else(|| DataConfig {
+        layout: DatasetLayout::Orfd,
+        footprint_heights: FootprintHeights::Poses,
+        height: 180,
+        width: 320,
+        ..DataConfig::default()
+    });
+    data.root = root.to_path_buf();
+    data.max_frames = 0;
+    if data.layout != DatasetLayout::Orfd {
+        return Err(Error::Config(
+            "planning reads the procedural world in the ORFD layout (generate --layout orfd)"
+                .into(),
+        ));
+    }
+    let source = Source::open(&data, split, false)?;
+    let extras = ExtrasWriter::dir(root, split);
+    if !extras.join("costmap").join("meta.json").exists() {
+        return Err(Error::Config(format!(
+            "{} holds no world extras: planning needs a procedural world (ftfoot generate)",
+            extras.display()
+        )));
+    }
+    Ok(WorldFrames { source, extras })
+}
+
+/// The method `arg` stands for (loading the checkpoint for a model) and the data config its
+/// frames must be served with.
+pub fn method_for(
+    arg: MethodArg,
+    checkpoint: Option<&Path>,
+    platform: PlatformKind,
+) -> Result<(Method, Option<DataConfig>)> {
+    Ok(match arg {
+        MethodArg::Model => {
+            let path = checkpoint
+                .ok_or_else(|| Error::Config("--method model needs --checkpoint".into()))?;
+            let (model, cfg) = load_trained(path)?;
+            let name = format!("{:?}", cfg.model.variant).to_uppercase();
+            let method = Method::Model {
+                name,
+                model: Box::new(model),
+                frame_statistics: cfg.frame_statistics,
+            };
+            (method, Some(cfg.data))
+        }
+        MethodArg::Geometry => (
+            Method::Geometry {
+                max_slope_deg: platform.platform().max_slope_deg as f64,
+            },
+            None,
+        ),
+        MethodArg::Footprint => (Method::Footprint, None),
+        MethodArg::Truth => (
+            Method::Truth {
+                platform: platform.name().into(),
+            },
+            None,
+        ),
+    })
+}
+
+/// Writes a map as `<dir>/cost.png` (L16) beside its `meta.json`.
+pub fn write_map(dir: &Path, map: &CostGrid) -> Result<()> {
+    let f = map.frame;
+    write_cost_l16(&dir.join("cost.png"), &map.cost, f.cols, f.rows)
+        .map_err(crate::data::DataError::from)?;
+    let meta = CostMapMeta {
+        cell_m: f.cell,
+        cols: f.cols,
+        rows: f.rows,
+        origin_m: f.origin,
+        pixel: CostMapMeta::PIXEL.into(),
+        cost: "L16 value / 65534 = cost = 1 - P(traversable); 65535 unknown (never seen)".into(),
+        height_offset_m: None,
+        cost_maps: vec!["cost.png".into()],
+    };
+    meta.write(&dir.join("meta.json"))
+        .map_err(crate::data::DataError::from)?;
+    Ok(())
+}
+
+pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
+    writable_folder(&a.out)?;
+    let platform = platform_named(&a.platform)?;
+    let (method, trained) = method_for(a.method, a.checkpoint.as_deref(), platform)?;
+    let world = open_world(&a.data, &a.split, trained.as_ref())?;
+    let frames = frame_range(a.frames.as_deref(), world.len())?;
+    let truth = WorldTruth::read(&world.extras, platform.name())?;
+    let cfg = AccumulateConfig {
+        cell_m: a.cell_m,
+        ..AccumulateConfig::default()
+    };
+    let bar = ProgressBar::new(frames.len() as u64);
+    let built = build_maps(
+        &world,
+        std::slice::from_ref(&method),
+        frames.clone(),
+        &cfg,
+        &bar,
+    )?
+    .remove(0);
+    bar.finish_and_clear();
+    write_map(&a.out, &built.map)?;
+    let agree = agreement(&built.map, &truth.cost);
+    let route: Vec<[f64; 2]> = truth.route[frames.clone()]
+        .iter()
+        .map(|p| [p.x, p.y])
+        .collect();
+    cost_map_figure(
+        &a.out.join("costmap.png"),
+        &format!(
+            "{} cost map, {} frames {}..{}",
+            method.name(),
+            a.split,
+            frames.start,
+            frames.end
+        ),
+        &built.map,
+        &[MapLayer::route("driven route", &route)],
+    )?;
+    let report = serde_json::json!({
+        "method": method.name(), "split": a.split, "frames": [frames.start, frames.end],
+        "platform": a.platform, "seen_fraction": built.map.seen_fraction(),
+        "agreement_with_truth": agree.fraction(), "cells": agree,
+        "seconds_per_frame": built.total_seconds_per_frame,
+        "method_seconds_per_frame": built.method_seconds_per_frame,
+    });
+    let path = a.out.join("agreement.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+        .map_err(Error::io("write", &path))?;
+    println!(
+        "{}: {} frames, {:.1}% of {} cells seen; passable/blocked agrees with the {} truth on {:.1}% of them \
+         ({} falsely passable, {} falsely blocked); {:.0} ms per frame; wrote {}",
+        method.name(),
+        built.frames,
+        100.0 * built.map.seen_fraction(),
+        built.map.frame.len(),
+        a.platform,
+        100.0 * agree.fraction(),
+        agree.false_passable,
+        agree.false_blocked,
+        1e3 * built.total_seconds_per_frame,
+        a.out.display()
+    );
+    Ok(())
+}
