@@ -7,6 +7,7 @@
 use crate::world::driving::platform::Platform;
 use crate::world::driving::traversability::Traversability;
 use crate::world::terrain::classes::Class;
+use crate::world::terrain::heightfield::HeightField;
 use crate::world::terrain::noise::hash2;
 use crate::world::terrain::scene::World;
 use crate::world::WorldError;
@@ -405,7 +406,7 @@ fn headings(path: &[[f32; 2]]) -> Vec<f32> {
 
 /// LiDAR pose of the platform standing at (x, y) facing `yaw`: pitch and roll follow the
 /// ground under its wheels, the LiDAR sits `lidar_height` above the ground along the
-/// vehicle's up axis.
+/// vehicle's up axis (see [`vehicle_pose_on`]).
 pub fn vehicle_pose(
     world: &World,
     platform: &Platform,
@@ -414,12 +415,39 @@ pub fn vehicle_pose(
     y: f32,
     yaw: f32,
 ) -> Isometry3<f32> {
-    let (hl, hw) = (0.5 * platform.length, 0.5 * platform.width);
+    vehicle_pose_on(
+        &world.ground,
+        platform.length,
+        platform.width,
+        lidar_height,
+        x,
+        y,
+        yaw,
+    )
+}
+
+/// Pose of a `length` x `width` vehicle centred at (x, y) facing `yaw` on `ground`, from the
+/// ground heights under its four wheels (the footprint's corners): its forward axis climbs
+/// with the mean front-minus-rear height difference, its left axis with the mean
+/// left-minus-right one, and the returned origin sits `above` metres above the mean wheel
+/// height along the vehicle's up axis (0 for the ground contact point). Rotation columns are
+/// (forward, left, up). The one home of pitch and roll from the ground: the world's drives and
+/// the planning trials both use it.
+pub fn vehicle_pose_on(
+    ground: &HeightField,
+    length: f32,
+    width: f32,
+    above: f32,
+    x: f32,
+    y: f32,
+    yaw: f32,
+) -> Isometry3<f32> {
+    let (hl, hw) = (0.5 * length, 0.5 * width);
     let f = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
     let l = Vector3::new(-yaw.sin(), yaw.cos(), 0.0);
     let h = |a: f32, b: f32| {
         let p = f * a + l * b;
-        world.ground.height(x + p.x, y + p.y)
+        ground.height(x + p.x, y + p.y)
     };
     let (fl, fr, rl, rr) = (h(hl, hw), h(hl, -hw), h(-hl, hw), h(-hl, -hw));
     let forward = Vector3::new(f.x, f.y, 0.5 * (fl + fr - rl - rr) / (2.0 * hl)).normalize();
@@ -427,9 +455,22 @@ pub fn vehicle_pose(
     let up = forward.cross(&left0).normalize();
     let left = up.cross(&forward);
     let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[forward, left, up]));
-    let centre = Vector3::new(x, y, 0.25 * (fl + fr + rl + rr)) + up * lidar_height;
+    let centre = Vector3::new(x, y, 0.25 * (fl + fr + rl + rr)) + up * above;
     Isometry3::from_parts(
         Translation3::from(centre),
         UnitQuaternion::from_rotation_matrix(&rot),
     )
+}
+
+/// Pitch and roll of a vehicle orientation (rotation columns forward, left, up as built by
+/// [`vehicle_pose_on`]), degrees: pitch is the forward axis's angle above the horizontal
+/// (positive nose up), roll the left axis's tilt about the forward axis (positive left side
+/// up).
+pub fn pitch_roll_deg(rotation: &UnitQuaternion<f32>) -> (f32, f32) {
+    let m = rotation.to_rotation_matrix();
+    // Row 2 holds the world-up components of the forward, left and up axes.
+    let (forward_z, left_z, up_z) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
+    let pitch = forward_z.clamp(-1.0, 1.0).asin();
+    let roll = left_z.atan2(up_z);
+    (pitch.to_degrees(), roll.to_degrees())
 }
