@@ -2,5 +2,7 @@
 //! paths planned on it, and simulated platforms driving them.
 //!
 //! - `grid`: the top-down grid geometry and cost grids every step shares.
+//! - `trials`: simulated platforms following a path on the ground truth, and path metrics.
 
 pub mod grid;
+pub mod trials;
