@@ -557,6 +557,40 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_circle_tighter_than_the_turning_radius_cannot_be_tracked() {
+        let (truth, ground) = flat();
+        // Radius 2 m: within the Warthog's 1 m turning radius, beyond the ATV's 3 m.
+        let path = circle([15.0, 15.0], 2.0);
+        let quiet = TrialConfig::default().noiseless();
+        let tight = run_trial(&path, &truth, &ground, &warthog(), &quiet, 1);
+        let atv = Vehicle::from_kind(PlatformKind::Atv);
+        let wide = run_trial(&path, &truth, &ground, &atv, &quiet, 1);
+        let (max_tight, max_wide) = (
+            max_cross_track_error(&tight.trajectory, &path),
+            max_cross_track_error(&wide.trajectory, &path),
+        );
+        eprintln!(
+            "r=2 circle: warthog max CTE {max_tight:.3} m ({:?}), atv {max_wide:.3} m ({:?})",
+            tight.failure, wide.failure
+        );
+        assert!(
+            tight.reached && max_tight < 0.05,
+            "{max_tight} {:?}",
+            tight.failure
+        );
+        // The ATV swings wide: at least the difference of the radii somewhere.
+        assert!(max_wide > 0.5, "{max_wide}");
+        // And never turns tighter than it can: three consecutive points span an arc of
+        // curvature at most 1 / 3 m.
+        for w in wide.trajectory.windows(3) {
+            let (a, b, c) = (w[0], w[1], w[2]);
+            let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            let k = 2.0 * cross.abs() / (distance(a, b) * distance(b, c) * distance(a, c));
+            assert!(k <= atv.max_curvature() + 1e-6, "curvature {k}");
+        }
+    }
+
     fn metrics_len(path: &[[f64; 2]]) -> f64 {
         crate::planning::trials::metrics::path_length(path)
     }
