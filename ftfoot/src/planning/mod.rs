@@ -6,6 +6,7 @@
 //! - `views`: each method's per-frame traversability (model, geometry, footprint, truth).
 //! - `accumulate`: per-frame traversability, depth and pose -> the global cost map.
 //! - `costmap`: one method's map over a run of frames, and its agreement with the truth.
+//! - `trials`: simulated path-following trials (vehicle, pure pursuit, failures, metrics).
 //! - `figure`: a cost map with paths over it, axes in metres and a legend.
 //! - `error`: what can go wrong, naming the file or setting.
 
@@ -14,6 +15,7 @@ pub mod costmap;
 pub mod error;
 pub mod figure;
 pub mod grid;
+pub mod trials;
 pub mod views;
 pub mod world_truth;
 
