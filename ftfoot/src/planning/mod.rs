@@ -2,5 +2,7 @@
 //! paths planned on it, and simulated platforms driving them.
 //!
 //! - `grid`: the top-down grid geometry and cost grids every step shares.
+//! - `planners`: A*, RRT* and T-RRT* on a cost grid, scored by one shared edge cost.
 
 pub mod grid;
+pub mod planners;
