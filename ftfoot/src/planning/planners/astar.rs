@@ -54,7 +54,10 @@ pub(crate) fn search(
         let c = grid.cost[k];
         c.is_nan() || c > cfg.collision_cost
     };
-    let cell_index = |p: [f64; 2]| f.index(p[0], p[1]).ok_or(PlanError::NoPath { iterations: 0 });
+    let cell_index = |p: [f64; 2]| {
+        f.index(p[0], p[1])
+            .ok_or(PlanError::NoPath { iterations: 0 })
+    };
     let (s, t) = (cell_index(start)?, cell_index(goal)?);
     let centre = |k: usize| f.centre(k % cols, k / cols);
     let goal_c = centre(t);
@@ -210,7 +213,11 @@ mod tests {
         )
         .expect("a path");
         assert!((short.length_m - 18.0).abs() < 1e-9, "{}", short.length_m);
-        assert!(costly.length_m > short.length_m + 4.0, "{}", costly.length_m);
+        assert!(
+            costly.length_m > short.length_m + 4.0,
+            "{}",
+            costly.length_m
+        );
         assert!(mean_cost(&g, &costly.path) < 0.5 * mean_cost(&g, &short.path));
         assert!(costly.cost < path_cost(&g, &short.path, 10.0));
         let again = plan(&g, a, b, &astar(), 7).expect("a path");

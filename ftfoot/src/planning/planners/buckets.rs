@@ -33,7 +33,10 @@ impl Buckets {
     /// The bucket of a point, clamped to the grid.
     fn bucket(&self, p: [f64; 2]) -> (usize, usize) {
         let c = |v: f64, o: f64, n: usize| (((v - o) / self.size).max(0.0) as usize).min(n - 1);
-        (c(p[0], self.min[0], self.cols), c(p[1], self.min[1], self.rows))
+        (
+            c(p[0], self.min[0], self.cols),
+            c(p[1], self.min[1], self.rows),
+        )
     }
 
     pub fn insert(&mut self, p: [f64; 2], node: u32) {
@@ -97,7 +100,11 @@ fn ring_cells(ci: isize, cj: isize, ring: isize) -> impl Iterator<Item = (isize,
     (-ring..=ring).flat_map(move |dj| {
         let edge = dj.abs() == ring;
         // On the top and bottom rows every column, otherwise only the two sides.
-        let step = if edge || ring == 0 { 1 } else { 2 * ring as usize };
+        let step = if edge || ring == 0 {
+            1
+        } else {
+            2 * ring as usize
+        };
         (-ring..=ring)
             .step_by(step.max(1))
             .map(move |di| (ci + di, cj + dj))

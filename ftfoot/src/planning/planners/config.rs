@@ -66,8 +66,8 @@ pub struct RrtConfig {
     /// A node this near the goal, with a free edge to it, completes a path.
     pub goal_tolerance_m: f64,
     /// How edges are checked and costed: 0 = exactly, over every cell the edge crosses;
-    /// > 0 = by samples this far apart, metres (which can miss a cell the edge crosses for
-    /// less than a step, e.g. the corner of a wall).
+    /// a positive value = by samples that far apart, metres (which can miss a cell the edge
+    /// crosses for less than a step, e.g. the corner of a wall).
     pub edge_step_m: f64,
     /// Stop at the first path found instead of improving it until the budget is spent.
     pub stop_at_first_solution: bool,
@@ -79,7 +79,7 @@ pub struct RrtConfig {
 impl Default for RrtConfig {
     fn default() -> Self {
         RrtConfig {
-            max_iterations: 6000,
+            max_iterations: 20_000,
             time_limit_s: 0.0,
             goal_bias: 0.05,
             steer_m: 4.0,
@@ -156,7 +156,10 @@ impl PlannerConfig {
             );
         }
         if !(0.0..=1.0).contains(&r.goal_bias) {
-            return bad("rrt.goal_bias", format!("must be in [0, 1], got {}", r.goal_bias));
+            return bad(
+                "rrt.goal_bias",
+                format!("must be in [0, 1], got {}", r.goal_bias),
+            );
         }
         if r.max_iterations == 0 {
             return bad("rrt.max_iterations", "must be at least 1".into());

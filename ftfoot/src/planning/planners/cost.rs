@@ -63,7 +63,10 @@ fn sampled_mean(
     let mut sum = 0.0f64;
     for k in 0..=n {
         let t = k as f64 / n as f64;
-        let c = read(grid.at(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])), limit)?;
+        let c = read(
+            grid.at(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])),
+            limit,
+        )?;
         // The two end samples weigh half.
         sum += if k == 0 || k == n { 0.5 * c } else { c };
     }
@@ -193,7 +196,10 @@ mod tests {
         // Unknown weighs as cost 1 when only scoring.
         let free = edge_cost(&g, [0.0, 5.0], [10.0, 5.0], 1.0, 0.0, None).expect("scored");
         let through = edge_cost(&g, a, b, 1.0, 0.0, None).expect("scored");
-        assert!((through - free - 0.25 * 0.9).abs() < 1e-9, "{through} vs {free}");
+        assert!(
+            (through - free - 0.25 * 0.9).abs() < 1e-9,
+            "{through} vs {free}"
+        );
         assert!(edge_cost(&g, [0.0, 10.0], [50.0, 10.0], 1.0, 0.0, Some(0.5)).is_none());
         assert!(edge_cost(&g, [f64::NAN, 10.0], a, 1.0, 0.0, None).is_none());
     }
@@ -210,7 +216,10 @@ mod tests {
         assert!(edge_cost(&g, a, b, 1.0, 0.125, Some(0.5)).is_some());
         // Exactly through the corner between two free cells, with a blocked cell beside it.
         let corner = [5.125, 10.125];
-        let (a, b) = ([corner[0] - 1.0, corner[1] + 1.0], [corner[0] + 1.0, corner[1] - 1.0]);
+        let (a, b) = (
+            [corner[0] - 1.0, corner[1] + 1.0],
+            [corner[0] + 1.0, corner[1] - 1.0],
+        );
         assert!(edge_cost(&g, a, b, 1.0, 0.0, Some(0.5)).is_none());
         // The same diagonal one row up passes.
         let up = |p: [f64; 2]| [p[0], p[1] + 0.25];

@@ -149,7 +149,11 @@ pub(crate) mod test_maps {
         for j in 0..g.frame.rows {
             for i in 0..g.frame.cols {
                 let [x, y] = g.frame.centre(i, j);
-                if x >= min[0] - 1e-9 && x <= max[0] + 1e-9 && y >= min[1] - 1e-9 && y <= max[1] + 1e-9 {
+                if x >= min[0] - 1e-9
+                    && x <= max[0] + 1e-9
+                    && y >= min[1] - 1e-9
+                    && y <= max[1] + 1e-9
+                {
                     g.cost[j * g.frame.cols + i] = c;
                 }
             }
@@ -227,7 +231,10 @@ mod tests {
             let ys = crossings_at_x(&p.path, 10.0);
             assert!(!ys.is_empty(), "{kind:?} never crosses the wall");
             for y in ys {
-                assert!((6.95..=8.05).contains(&y), "{kind:?} crosses the wall at y {y}");
+                assert!(
+                    (6.95..=8.05).contains(&y),
+                    "{kind:?} crosses the wall at y {y}"
+                );
             }
             // Start → gap → goal is the shortest way round: the plan is not much longer.
             let round = (7.0f64).hypot(5.5) * 2.0;
@@ -244,7 +251,10 @@ mod tests {
         let mut enclosed = cfg(PlannerKind::RrtStar);
         enclosed.rrt.max_iterations = 1500;
         for kind in KINDS {
-            let c = PlannerConfig { kind, ..enclosed.clone() };
+            let c = PlannerConfig {
+                kind,
+                ..enclosed.clone()
+            };
             let err = plan(&g, [2.0, 5.0], [16.0, 5.0], &c, 3).expect_err("enclosed");
             assert!(matches!(err, PlanError::NoPath { .. }), "{kind:?}: {err:?}");
             let err = plan(&g, [2.0, 5.0], [14.0, 5.0], &c, 3).expect_err("in the wall");
@@ -252,21 +262,42 @@ mod tests {
             let err = plan(&g, [2.0, 5.0], [25.0, 5.0], &c, 3).expect_err("off the map");
             assert_eq!(err, PlanError::GoalBlocked { x: 25.0, y: 5.0 });
             let err = plan(&g, [f64::NAN, 5.0], [2.0, 5.0], &c, 3).expect_err("not a point");
-            assert!(matches!(err, PlanError::StartBlocked { .. }), "{kind:?}: {err:?}");
+            assert!(
+                matches!(err, PlanError::StartBlocked { .. }),
+                "{kind:?}: {err:?}"
+            );
         }
         let mut unknown = g.clone();
         paint(&mut unknown, [1.5, 4.5], [2.5, 5.5], f32::NAN);
-        let err = plan(&unknown, [2.0, 5.0], [8.0, 5.0], &cfg(PlannerKind::Astar), 0);
+        let err = plan(
+            &unknown,
+            [2.0, 5.0],
+            [8.0, 5.0],
+            &cfg(PlannerKind::Astar),
+            0,
+        );
         assert_eq!(err, Err(PlanError::StartBlocked { x: 2.0, y: 5.0 }));
         let mut short = g.clone();
         short.cost.pop();
-        let err = plan(&short, [2.0, 5.0], [8.0, 5.0], &cfg(PlannerKind::RrtStar), 0);
+        let err = plan(
+            &short,
+            [2.0, 5.0],
+            [8.0, 5.0],
+            &cfg(PlannerKind::RrtStar),
+            0,
+        );
         assert!(matches!(err, Err(PlanError::Grid { .. })), "{err:?}");
         let mut bad = cfg(PlannerKind::RrtStar);
         bad.rrt.goal_bias = -0.1;
         let err = plan(&g, [2.0, 5.0], [8.0, 5.0], &bad, 0);
         assert!(
-            matches!(err, Err(PlanError::Config { key: "rrt.goal_bias", .. })),
+            matches!(
+                err,
+                Err(PlanError::Config {
+                    key: "rrt.goal_bias",
+                    ..
+                })
+            ),
             "{err:?}"
         );
     }
@@ -294,21 +325,33 @@ mod tests {
             for i in 0..g.frame.cols {
                 let [x, y] = g.frame.centre(i, j);
                 let hit = discs.iter().any(|(c, r)| (x - c[0]).hypot(y - c[1]) <= *r);
-                // Rougher to the north-west: a smooth cost field under the obstacles.
-                let rough = (0.3 * ((y - x) / 100.0).max(0.0)) as f32;
+                // A smooth cost field in [0, 0.4] under the obstacles.
+                let rough = (0.2 * (1.0 + (x / 7.0).sin() * (y / 9.0).cos())) as f32;
                 g.cost[j * g.frame.cols + i] = if hit { 1.0 } else { rough };
             }
         }
         let g = g.inflate(0.5);
         let direct = (90.0f64).hypot(90.0);
+        let mut astar_cost = f64::NAN;
         for kind in KINDS {
             let p = plan(&g, start, goal, &cfg(kind), 5).expect("a path");
             println!(
                 "{kind:?} on 1000 x 1000 cells: {:.3} s, {} iterations, {} nodes, {:.1} m, cost {:.1}",
                 p.runtime_s, p.iterations, p.nodes, p.length_m, p.cost
             );
+            assert_eq!((p.path[0], *p.path.last().expect("points")), (start, goal));
             assert!(all_free(&g, &p.path, 0.5), "{kind:?} collides");
             assert!(p.length_m < 1.25 * direct, "{kind:?}: {} m", p.length_m);
+            if kind == PlannerKind::Astar {
+                astar_cost = p.cost;
+            } else {
+                // Any-angle paths should be no worse than the grid-optimal one, give or take.
+                assert!(
+                    p.cost < 1.05 * astar_cost,
+                    "{kind:?}: {} vs A* {astar_cost}",
+                    p.cost
+                );
+            }
         }
     }
 }

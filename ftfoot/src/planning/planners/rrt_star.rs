@@ -203,9 +203,10 @@ pub(crate) fn search(
         }
     }
     let nodes = tree.points.len();
-    let Some(&(end, _)) = at_goal.iter().min_by(|a, b| {
-        (tree.cost[a.0 as usize] + a.1).total_cmp(&(tree.cost[b.0 as usize] + b.1))
-    }) else {
+    let Some(&(end, _)) = at_goal
+        .iter()
+        .min_by(|a, b| (tree.cost[a.0 as usize] + a.1).total_cmp(&(tree.cost[b.0 as usize] + b.1)))
+    else {
         return Err(PlanError::NoPath { iterations });
     };
     let mut path = tree.path_to(end);
@@ -281,7 +282,11 @@ mod tests {
                 assert_eq!(*p.path.last().expect("points"), b);
                 let dev = max_deviation(&p.path, a, b);
                 assert!(dev <= 0.5, "{kind:?} shortcut {shortcut}: deviation {dev}");
-                assert!(p.length_m < 1.03 * d, "{kind:?} {shortcut}: {} m", p.length_m);
+                assert!(
+                    p.length_m < 1.03 * d,
+                    "{kind:?} {shortcut}: {} m",
+                    p.length_m
+                );
                 assert!(all_free(&g, &p.path, 0.5));
             }
         }
@@ -315,13 +320,20 @@ mod tests {
         let straight = [a, b];
         let p = plan(&g, a, b, &rrt(PlannerKind::TrrtStar), 8).expect("a path");
         let (ours, line) = (mean_cost(&g, &p.path), mean_cost(&g, &straight));
-        assert!(ours < 0.5 * line, "T-RRT* mean cost {ours} vs the line's {line}");
+        assert!(
+            ours < 0.5 * line,
+            "T-RRT* mean cost {ours} vs the line's {line}"
+        );
         assert!(p.cost < path_cost(&g, &straight, 10.0));
         let mut short = rrt(PlannerKind::RrtStar);
         short.cost_weight = 0.0;
         let q = plan(&g, a, b, &short, 8).expect("a path");
         assert!(q.length_m < 1.03 * 24.0, "{} m", q.length_m);
-        assert!(p.length_m > 1.1 * 24.0, "the cheap way round is longer: {} m", p.length_m);
+        assert!(
+            p.length_m > 1.1 * 24.0,
+            "the cheap way round is longer: {} m",
+            p.length_m
+        );
     }
 
     #[test]
