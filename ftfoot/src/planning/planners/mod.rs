@@ -79,7 +79,7 @@ pub fn plan(
 ) -> Result<Plan, PlanError> {
     cfg.validate()?;
     let f = &grid.frame;
-    if grid.cost.len() != f.len() {
+    if f.cols.checked_mul(f.rows) != Some(grid.cost.len()) {
         return Err(PlanError::Grid {
             reason: format!(
                 "{} costs for {} x {} cells",
@@ -300,6 +300,18 @@ mod tests {
             ),
             "{err:?}"
         );
+    }
+
+    #[test]
+    fn a_start_on_the_goal_is_a_path_of_no_length() {
+        let g = wall_with_gap();
+        for kind in KINDS {
+            let mut c = cfg(kind);
+            c.rrt.max_iterations = 200;
+            let p = plan(&g, [4.0, 4.0], [4.0, 4.0], &c, 0).expect("a path");
+            assert_eq!(p.path, vec![[4.0, 4.0]; 2], "{kind:?}");
+            assert_eq!((p.length_m, p.cost), (0.0, 0.0), "{kind:?}");
+        }
     }
 
     /// A 100 m x 100 m map at 0.1 m (1000 x 1000 cells) with random round obstacles and a

@@ -107,11 +107,16 @@ pub(crate) fn search(
     buckets.insert(start, tree.add(start, ROOT_PARENT, 0.0));
     // Nodes that reach the goal, with the cost of their last edge to it.
     let mut at_goal: Vec<(u32, f64)> = Vec::new();
+    if (goal[0] - start[0]).hypot(goal[1] - start[1]) <= r.goal_tolerance_m {
+        if let Some(e) = edge(start, goal) {
+            at_goal.push((0, e));
+        }
+    }
     let mut near = Vec::new();
     let mut near_edges: Vec<Option<f64>> = Vec::new();
     let clock = Instant::now();
     let mut iterations = 0;
-    while iterations < r.max_iterations {
+    while iterations < r.max_iterations && !(r.stop_at_first_solution && !at_goal.is_empty()) {
         if r.time_limit_s > 0.0
             && iterations % 32 == 0
             && clock.elapsed().as_secs_f64() > r.time_limit_s
@@ -181,7 +186,8 @@ pub(crate) fn search(
         }
         let node = tree.add(new, parent, best);
         buckets.insert(new, node);
-        // Rewire: the edge cost is symmetric, so the edges just measured serve both ways.
+        // Rewire: the edge cost is symmetric (up to rounding), so the edges just measured serve
+        // both ways.
         for (&k, &e) in near.iter().zip(&near_edges) {
             let Some(e) = e else { continue };
             if k == parent {
@@ -196,9 +202,6 @@ pub(crate) fn search(
         if to_goal <= r.goal_tolerance_m {
             if let Some(e) = edge(new, goal) {
                 at_goal.push((node, e));
-                if r.stop_at_first_solution {
-                    break;
-                }
             }
         }
     }
@@ -334,6 +337,26 @@ mod tests {
             "the cheap way round is longer: {} m",
             p.length_m
         );
+    }
+
+    #[test]
+    fn stopping_at_the_first_solution_stops_early_with_a_worse_path() {
+        let g = wall_with_gap();
+        let (a, b) = ([3.0, 2.0], [17.0, 2.0]);
+        let mut first = rrt(PlannerKind::RrtStar);
+        first.rrt.stop_at_first_solution = true;
+        first.rrt.shortcut = false;
+        let quick = plan(&g, a, b, &first, 3).expect("a path");
+        assert!(
+            quick.iterations < first.rrt.max_iterations,
+            "{}",
+            quick.iterations
+        );
+        assert!(all_free(&g, &quick.path, 0.5));
+        first.rrt.stop_at_first_solution = false;
+        let full = plan(&g, a, b, &first, 3).expect("a path");
+        assert_eq!(full.iterations, first.rrt.max_iterations);
+        assert!(full.cost < quick.cost, "{} vs {}", full.cost, quick.cost);
     }
 
     #[test]
