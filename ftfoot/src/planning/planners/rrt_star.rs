@@ -116,7 +116,8 @@ pub(crate) fn search(
     let mut near_edges: Vec<Option<f64>> = Vec::new();
     let clock = Instant::now();
     let mut iterations = 0;
-    while iterations < r.max_iterations && !(r.stop_at_first_solution && !at_goal.is_empty()) {
+    // Until the budget is spent, or the first solution if that is enough.
+    while iterations < r.max_iterations && (!r.stop_at_first_solution || at_goal.is_empty()) {
         if r.time_limit_s > 0.0
             && iterations % 32 == 0
             && clock.elapsed().as_secs_f64() > r.time_limit_s
