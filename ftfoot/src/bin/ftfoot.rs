@@ -1,5 +1,5 @@
 //! The `ftfoot` command line: `generate` (procedural world data), `contact-sheet` (a PNG of a
-//! few generated frames for people to look at), `train`, `eval` and `predict`.
+//! few generated frames for people to look at), `train`, `eval`, `predict`, and planning: `costmap`, `plan`, `benchmark-planning`.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use ftfoot::world::{
@@ -40,6 +40,10 @@ enum Command {
     Predict(ftfoot::cli::PredictArgs),
     /// Accumulate one method's traversability over a world split into a global cost map.
     Costmap(ftfoot::cli::planning::CostmapArgs),
+    /// Plan one path on a cost map (accumulated or the world's truth).
+    Plan(ftfoot::cli::plan::PlanArgs),
+    /// The planning table: maps of every method per route, plans, simulated trials.
+    BenchmarkPlanning(ftfoot::cli::benchmark::BenchmarkArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -200,6 +204,8 @@ fn run(cli: &Cli) -> ExitCode {
     let result = match &cli.command {
         Command::Generate(a) => run_generate(a),
         Command::Costmap(a) => ftfoot::cli::planning::run_costmap(a),
+        Command::Plan(a) => ftfoot::cli::plan::run_plan(a),
+        Command::BenchmarkPlanning(a) => ftfoot::cli::benchmark::run_benchmark(a),
         Command::ContactSheet(a) => contact_sheet(a.seed, &a.out).map_err(ftfoot::Error::from),
         Command::Train(a) => ftfoot::cli::run_train(a),
         Command::Eval(a) => ftfoot::cli::run_eval(a),

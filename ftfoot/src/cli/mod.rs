@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+pub mod benchmark;
+pub mod plan;
 pub mod planning;
 
 use clap::Args;

@@ -9,11 +9,10 @@ use indicatif::ProgressBar;
 use super::writable_folder;
 use crate::data::{DataConfig, DatasetLayout, FootprintHeights, Source};
 use crate::error::{Error, Result};
-use crate::formats::cost_map::{write_cost_l16, CostMapMeta};
 use crate::planning::accumulate::AccumulateConfig;
 use crate::planning::costmap::{agreement, build_maps};
 use crate::planning::figure::{cost_map_figure, MapLayer};
-use crate::planning::grid::CostGrid;
+use crate::planning::map_files::write_map;
 use crate::planning::views::{Method, WorldFrames};
 use crate::planning::world_truth::WorldTruth;
 use crate::train::checkpointing::load_trained;
@@ -146,26 +145,6 @@ pub fn method_for(
             None,
         ),
     })
-}
-
-/// Writes a map as `<dir>/cost.png` (L16) beside its `meta.json`.
-pub fn write_map(dir: &Path, map: &CostGrid) -> Result<()> {
-    let f = map.frame;
-    write_cost_l16(&dir.join("cost.png"), &map.cost, f.cols, f.rows)
-        .map_err(crate::data::DataError::from)?;
-    let meta = CostMapMeta {
-        cell_m: f.cell,
-        cols: f.cols,
-        rows: f.rows,
-        origin_m: f.origin,
-        pixel: CostMapMeta::PIXEL.into(),
-        cost: "L16 value / 65534 = cost = 1 - P(traversable); 65535 unknown (never seen)".into(),
-        height_offset_m: None,
-        cost_maps: vec!["cost.png".into()],
-    };
-    meta.write(&dir.join("meta.json"))
-        .map_err(crate::data::DataError::from)?;
-    Ok(())
 }
 
 pub fn run_costmap(a: &CostmapArgs) -> Result<()> {

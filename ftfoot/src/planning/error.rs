@@ -23,6 +23,10 @@ pub enum PlanningError {
     BadFile { path: PathBuf, reason: String },
     #[error(transparent)]
     Format(#[from] FormatError),
+    #[error(transparent)]
+    Planner(#[from] super::planners::PlanError),
+    #[error(transparent)]
+    Trial(#[from] super::trials::TrialConfigError),
 }
 
 impl PlanningError {

@@ -133,12 +133,12 @@ pub fn cost_map_figure(
             let colour = layer.colour;
             let style = colour.stroke_width(layer.width);
             let points = layer.points.iter().map(|p| (p[0], p[1]));
-            chart
-                .draw_series(LineSeries::new(points, style))?
-                .label(layer.label.as_str())
-                .legend(move |(x, y)| {
+            let series = chart.draw_series(LineSeries::new(points, style))?;
+            if !layer.label.is_empty() {
+                series.label(layer.label.as_str()).legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 14, y)], colour.stroke_width(3))
                 });
+            }
         }
         chart
             .configure_series_labels()

@@ -129,9 +129,57 @@ impl CostGrid {
         CostGrid { frame, cost }
     }
 
+    /// Fills unknown gaps narrower than `max_gap_m` between observed cells: an unknown cell
+    /// with observed cells on both sides of it within the gap, along a row or a column, takes
+    /// the highest of their costs (so a gap between free cells is free and one beside an
+    /// obstacle is blocked). Rows of pixels far from the camera land a few cells apart, and
+    /// without this every such stripe would cut a corridor.
+    pub fn fill_gaps(&self, max_gap_m: f64) -> CostGrid {
+        let GridFrame {
+            cols, rows, cell, ..
+        } = self.frame;
+        let reach = (max_gap_m / cell).floor().max(0.0) as usize;
+        let mut cost = self.cost.clone();
+        let find = |mut i: usize, mut j: usize, di: isize, dj: isize| -> Option<f32> {
+            for _ in 0..reach {
+                let (ni, nj) = (i as isize + di, j as isize + dj);
+                if ni < 0 || nj < 0 || ni as usize >= cols || nj as usize >= rows {
+                    return None;
+                }
+                (i, j) = (ni as usize, nj as usize);
+                let c = self.cost[j * cols + i];
+                if !c.is_nan() {
+                    return Some(c);
+                }
+            }
+            None
+        };
+        for j in 0..rows {
+            for i in 0..cols {
+                if !self.cost[j * cols + i].is_nan() {
+                    continue;
+                }
+                let along =
+                    |d: (isize, isize)| Some(find(i, j, d.0, d.1)?.max(find(i, j, -d.0, -d.1)?));
+                let filled = match (along((1, 0)), along((0, 1))) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                };
+                if let Some(c) = filled {
+                    cost[j * cols + i] = c;
+                }
+            }
+        }
+        CostGrid {
+            frame: self.frame,
+            cost,
+        }
+    }
+
     /// Configuration space of a disc-shaped vehicle of radius `radius_m`: each cell takes the
-    /// highest cost within that radius, an unknown cell within it makes the cell unknown, and
-    /// cells nearer the edge than the radius are unknown too (the vehicle would leave the map).
+    /// highest cost within that radius; an unknown cell within it makes the cell unknown (an
+    /// unseen cell may hide an obstacle, so no plan brushes past one), and cells nearer the
+    /// edge than the radius are unknown too (the vehicle would leave the map).
     pub fn inflate(&self, radius_m: f64) -> CostGrid {
         let GridFrame {
             cols, rows, cell, ..
@@ -211,6 +259,35 @@ mod tests {
     }
 
     #[test]
+    fn narrow_gaps_fill_with_their_worst_side_and_wide_ones_stay_unknown() {
+        let mut g = CostGrid::filled(frame(12, 3), f32::NAN);
+        let row = [
+            0.0,
+            f32::NAN,
+            f32::NAN,
+            0.2,
+            f32::NAN,
+            1.0,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+            0.0,
+            f32::NAN,
+        ];
+        g.cost[12..24].copy_from_slice(&row);
+        let filled = g.fill_gaps(1.0); // two cells of 0.5 m
+        let got = &filled.cost[12..24];
+        assert_eq!(&got[..6], &[0.0, 0.2, 0.2, 0.2, 1.0, 1.0]);
+        assert!(
+            got[6..10].iter().all(|c| c.is_nan()),
+            "a four-cell gap stays: {got:?}"
+        );
+        assert!(got[11].is_nan(), "an open end stays");
+        assert!(filled.cost[0].is_nan(), "nothing observed above or below");
+    }
+
+    #[test]
     fn inflation_spreads_the_worst_cost_and_unknown() {
         let mut g = CostGrid::filled(frame(21, 21), 0.1);
         g.cost[10 * 21 + 10] = 1.0;
@@ -220,6 +297,7 @@ mod tests {
         assert_eq!(at(10, 12), 1.0, "two cells = 1 m away");
         assert_eq!(at(10, 13), 0.1, "three cells = 1.5 m away");
         assert!(at(15, 5).is_nan(), "unknown spreads");
+        assert_eq!(at(15, 6), 0.1, "as far as the radius");
         assert!(at(1, 10).is_nan(), "too near the edge");
         assert!(inflated.is_free(g.frame.centre(5, 16)[0], g.frame.centre(5, 16)[1], 0.5));
     }

@@ -6,15 +6,21 @@
 //! - `views`: each method's per-frame traversability (model, geometry, footprint, truth).
 //! - `accumulate`: per-frame traversability, depth and pose -> the global cost map.
 //! - `costmap`: one method's map over a run of frames, and its agreement with the truth.
+//! - `map_files`: accumulated maps written and read back, the world's truth maps read.
+//! - `planners`: A*, RRT* and T-RRT* on an inflated cost grid.
 //! - `trials`: simulated path-following trials (vehicle, pure pursuit, failures, metrics).
+//! - `benchmark`: routes, every method's map, plans and trials, and the table.
 //! - `figure`: a cost map with paths over it, axes in metres and a legend.
 //! - `error`: what can go wrong, naming the file or setting.
 
 pub mod accumulate;
+pub mod benchmark;
 pub mod costmap;
 pub mod error;
 pub mod figure;
 pub mod grid;
+pub mod map_files;
+pub mod planners;
 pub mod trials;
 pub mod views;
 pub mod world_truth;

@@ -229,6 +229,17 @@ fn overlay(base: &mut toml::Table, keys: toml::Table) {
 
 /// "; did you mean `x`?" for serde's "unknown field `y`, expected one of `a`, `b`" (the
 /// nearest by edit distance), else nothing.
+/// Reads any config struct from a TOML file, with the file named and the nearest key
+/// suggested when a key is unknown.
+pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("read", path))?;
+    toml::from_str(&text).map_err(|source: toml::de::Error| Error::ConfigFile {
+        path: path.to_path_buf(),
+        hint: nearest_key_hint(source.message()),
+        source: Box::new(source),
+    })
+}
+
 fn nearest_key_hint(message: &str) -> String {
     let Some(rest) = message.strip_prefix("unknown field `") else {
         return String::new();
