@@ -229,9 +229,10 @@ mod tests {
         let f = size as f64 / 2.0;
         let mut calib = Calibration::from_pinhole(f, f, f, f, cam_from_lidar);
         calib.intrinsics = Matrix3::new(f, 0.0, f, 0.0, f, f, 0.0, 0.0, 1.0);
+        // Off the cell grid by a quarter cell, so that no pixel's ray lands on a cell border.
         let mut pose = Matrix4::identity();
-        pose[(0, 3)] = 5.0;
-        pose[(1, 3)] = 5.0;
+        pose[(0, 3)] = 5.025;
+        pose[(1, 3)] = 5.025;
         pose[(2, 3)] = 2.0;
         FrameGeometry {
             depth: DepthImage {
@@ -281,18 +282,19 @@ mod tests {
     #[test]
     fn points_above_the_ground_band_do_not_count() {
         let cfg = AccumulateConfig::default();
-        let low = looking_down(2.0, 20);
-        let high = looking_down(1.0, 20); // a canopy 1 m above the same ground
+        // Both put one ray every 0.1 m: the ground from 2 m, a canopy 1 m above it from 1 m.
+        let low = looking_down(2.0, 40);
+        let high = looking_down(1.0, 20);
         let mut acc = CostAccumulator::new(grid(), &cfg);
         acc.add_ground(&low).unwrap();
         acc.add_ground(&high).unwrap();
-        let view = |p: f32| FrameView {
-            height: 20,
-            width: 20,
-            probability: vec![p; 400],
+        let view = |p: f32, size: usize| FrameView {
+            height: size,
+            width: size,
+            probability: vec![p; size * size],
         };
-        acc.add_view(&low, &view(1.0)).unwrap();
-        acc.add_view(&high, &view(0.0)).unwrap();
+        acc.add_view(&low, &view(1.0, 40)).unwrap();
+        acc.add_view(&high, &view(0.0, 20)).unwrap();
         assert_eq!(acc.finish().at(5.0, 5.0), Some(0.0));
     }
 
