@@ -269,8 +269,18 @@ fn rellis_model_best_is_chosen_by_the_validation_loss() {
     assert!(total.is_finite() && total > 0.0, "{loss}");
     assert!((total - weighted).abs() < 1e-9 * total, "{loss}");
     assert_eq!(epoch["metric"], "validation_loss");
-    assert_eq!(epoch["value"].as_f64(), Some(total));
-    assert_eq!(summary.best_metric, Some(total));
+    // serde_json's float parsing may land one ulp away from the value written.
+    let near = |a: Option<f64>| a.is_some_and(|a| (a - total).abs() <= 1e-12 * total);
+    assert!(
+        near(epoch["value"].as_f64()),
+        "{} vs {total}",
+        epoch["value"]
+    );
+    assert!(
+        near(summary.best_metric),
+        "{:?} vs {total}",
+        summary.best_metric
+    );
     // It is the validation frames' loss, not the epoch's training mean.
     assert_ne!(epoch["mean_loss"]["total"].as_f64(), Some(total));
     assert!(out.join("model_best.safetensors").exists());

@@ -14,7 +14,8 @@ use serde_json::json;
 use crate::data::{DataConfig, FootprintHeights, SkippedFrame, Source};
 use crate::error::{Error, Result};
 use crate::eval::figure::frames_figure;
-use crate::eval::plot::precision_recall_png;
+use crate::eval::metrics::FreespaceScores;
+use crate::eval::plot::{precision_recall_png, Curve, Marker};
 use crate::eval::predict::predict_to_pngs;
 use crate::eval::run::{evaluate, EvalConfig, Scores};
 use crate::eval::scoring::Scoring;
@@ -310,16 +311,39 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     };
     write("scores.json", &pretty)?;
     write("sweep.csv", &report.sweep.to_csv())?;
-    let points: Vec<(f64, f64)> = report
+    let swept: Vec<(f64, f64)> = report
         .sweep
         .rows()
+        .filter(|(_, c, _)| c.true_pos + c.false_pos > 0)
         .map(|(_, _, s)| (s.recall, s.precision))
         .collect();
-    let curve = a.out.join("pr_curve.png");
-    precision_recall_png(&points, &curve).map_err(|source| Error::Image {
-        path: curve.clone(),
-        source,
-    })?;
+    let at = |s: &FreespaceScores| (s.recall, s.precision);
+    let operating = match a.scoring {
+        Scoring::Threshold => format!("model at P > {}", a.threshold),
+        Scoring::ReferenceOffline => "model, reference-offline scoring".to_string(),
+    };
+    let mut markers = vec![Marker {
+        label: &operating,
+        point: at(&report.scores),
+    }];
+    if let Some(b) = &report.baselines {
+        for (label, s) in [
+            ("footprint mask", &b.footprint.all),
+            ("geometry", &b.geometry.all),
+            ("row-only oracle", &b.row_oracle.all),
+            ("all traversable", &b.all_traversable.all),
+        ] {
+            markers.push(Marker {
+                label,
+                point: at(s),
+            });
+        }
+    }
+    let curve = Curve {
+        label: "model, threshold swept",
+        points: swept,
+    };
+    precision_recall_png(&[curve], &markers, &a.out.join("pr_curve.png"))?;
     match a.scoring {
         Scoring::Threshold => println!("frames {}  (threshold {})", report.frames, a.threshold),
         Scoring::ReferenceOffline => println!(

@@ -1,18 +1,20 @@
 //! A figure of a few frames of a split, one row per frame, four panels per row: the RGB input,
 //! the footprint (red over the RGB), the model's P(traversable) (black 0 to white 1) and the
 //! ground truth (white traversable, black not, grey sky and void). Panels are separated by
-//! white gaps; the columns are named where the figure is shown.
+//! white gaps; a header names the columns and each row's frame.
 
 use std::path::Path;
 
 use autograd::{Tape, Tensor};
 use image::{Rgb, RgbImage};
+use plotters::prelude::*;
 
 use crate::data::{FrameSource, Sample};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::eval::normalisation::Normalisation;
 use crate::eval::run::traversable_probability;
 use crate::model::FtFoot;
+use crate::plotting::{draw_png, FAMILY};
 
 const GAP: u32 = 4;
 
@@ -77,11 +79,40 @@ pub fn frames_figure(
             }
         }
     }
-    fig.save(path).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
+    let names: Vec<String> = rows.into_iter().map(|(s, _)| s.name).collect();
+    titled(&fig, w, h, &names, path)?;
+    Ok(names)
+}
+
+const HEADER: u32 = 26;
+const COLUMNS: [&str; 4] = [
+    "RGB input",
+    "footprint (red)",
+    "P(traversable), black 0 to white 1",
+    "truth: white yes, black no, grey sky",
+];
+
+/// The mosaic under a header of column titles, each row's frame name in its first panel.
+fn titled(mosaic: &RgbImage, w: u32, h: u32, names: &[String], path: &Path) -> Result<()> {
+    let (fw, fh) = mosaic.dimensions();
+    draw_png(path, (fw, fh + HEADER), |root| {
+        let image = BitMapElement::with_owned_buffer((0, HEADER as i32), (fw, fh), mosaic.to_vec());
+        if let Some(image) = image {
+            root.draw(&image)?;
+        }
+        let size = (w / 16).clamp(10, 16) as f64;
+        let text = TextStyle::from((FAMILY, size)).color(&BLACK);
+        for (k, title) in COLUMNS.iter().enumerate() {
+            root.draw_text(title, &text, ((k as u32 * (w + GAP) + 4) as i32, 6))?;
+        }
+        let label = TextStyle::from((FAMILY, size)).color(&WHITE);
+        for (r, name) in names.iter().enumerate() {
+            let y = HEADER + r as u32 * (h + GAP) + 4;
+            root.draw_text(name, &label, (4, y as i32))?;
+        }
+        Ok::<(), Box<dyn std::error::Error + '_>>(())
     })?;
-    Ok(rows.into_iter().map(|(s, _)| s.name).collect())
+    Ok(())
 }
 
 fn pixel_rgb(s: &Sample, i: usize) -> [u8; 3] {
