@@ -129,13 +129,16 @@ fn generate_train_evaluate_predict() {
         d.zero_input_max_abs_diff >= d.zero_input_mean_abs_diff && d.zero_input_max_abs_diff <= 1.0
     );
 
-    // The figure: four panels per frame, frames spread over the split.
+    // The figure: four panels per frame under a title band, frames spread over the split.
     let figure = scratch.0.join("frames.png");
     let shown = frames_figure(&model, &validation, 2, true, &figure).unwrap();
     assert_eq!(shown.len(), 2);
     assert_ne!(shown[0], shown[1]);
     let image = image::open(&figure).unwrap();
-    assert_eq!((image.width(), image.height()), (4 * 80 + 12, 2 * 48 + 4));
+    assert_eq!(
+        (image.width(), image.height()),
+        (4 * 80 + 12, ftfoot::eval::figure::HEADER + 2 * 48 + 4)
+    );
 
     // Predict: a probability map and an overlay per frame.
     let pngs = scratch.0.join("predict");

@@ -84,7 +84,8 @@ pub fn frames_figure(
     Ok(names)
 }
 
-const HEADER: u32 = 26;
+/// Height of the title band above the panels, pixels.
+pub const HEADER: u32 = 26;
 const COLUMNS: [&str; 4] = [
     "RGB input",
     "footprint (red)",
