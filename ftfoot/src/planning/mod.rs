@@ -8,7 +8,8 @@
 //! - `costmap`: one method's map over a run of frames, and its agreement with the truth.
 //! - `map_files`: accumulated maps written and read back, the world's truth maps read.
 //! - `planners`: A*, RRT* and T-RRT* on an inflated cost grid.
-//! - `trials`: simulated path-following trials (vehicle, pure pursuit, failures, metrics).
+//! - `polyline`: length, cross-track error and Hausdorff distance of ground-plane polylines.
+//! - `trials`: simulated path-following trials (vehicle, pure pursuit, failures).
 //! - `benchmark`: routes, every method's map, plans and trials, and the table.
 //! - `figure`: a cost map with paths over it, axes in metres and a legend.
 //! - `error`: what can go wrong, naming the file or setting.
@@ -21,6 +22,7 @@ pub mod figure;
 pub mod grid;
 pub mod map_files;
 pub mod planners;
+pub mod polyline;
 pub mod trials;
 pub mod views;
 pub mod world_truth;

@@ -144,17 +144,11 @@ pub fn path_cost(grid: &CostGrid, path: &[[f64; 2]], cost_weight: f64) -> f64 {
         .sum()
 }
 
-/// Length of a polyline, metres.
-pub fn path_length(path: &[[f64; 2]]) -> f64 {
-    path.windows(2)
-        .map(|e| (e[1][0] - e[0][0]).hypot(e[1][1] - e[0][1]))
-        .sum()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::planning::grid::GridFrame;
+    use crate::planning::polyline::path_length;
 
     fn uniform(c: f32) -> CostGrid {
         CostGrid::filled(

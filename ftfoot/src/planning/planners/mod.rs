@@ -19,7 +19,8 @@ pub mod transition;
 use std::time::Instant;
 
 pub use config::{PlannerConfig, PlannerKind, RrtConfig, TrrtConfig};
-pub use cost::{path_cost, path_length};
+pub use crate::planning::polyline::path_length;
+pub use cost::path_cost;
 
 use crate::planning::grid::CostGrid;
 

@@ -5,14 +5,11 @@
 //! - `vehicle`: the vehicle of a platform and its kinematic (curvature-limited) model.
 //! - `pure_pursuit`: the path follower, with progress tracked forward along the path.
 //! - `trial`: one trial, many in parallel, their config and summary.
-//! - `metrics`: cross-track error, Hausdorff distance and length of polylines.
 
-pub mod metrics;
 pub mod pure_pursuit;
 pub mod trial;
 pub mod vehicle;
 
-pub use metrics::{cross_track_error, hausdorff, path_length};
 pub use pure_pursuit::PurePursuit;
 pub use trial::{
     run_trial, run_trial_outcomes, run_trials, Failure, FailureCounts, TrialConfig,

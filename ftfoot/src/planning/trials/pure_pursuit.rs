@@ -7,7 +7,7 @@
 //! continues along the last segment, so the vehicle drives straight through the goal instead
 //! of circling it.
 
-use crate::planning::trials::metrics::distance;
+use crate::planning::polyline::distance;
 use crate::planning::trials::vehicle::VehicleState;
 
 /// What the controller asks for at one step.

@@ -16,7 +16,7 @@
 //! `time_limit_factor · length / max_speed + time_slack_s`.
 
 use crate::planning::grid::CostGrid;
-use crate::planning::trials::metrics::{cross_track_error, distance};
+use crate::planning::polyline::{cross_track_error, distance};
 use crate::planning::trials::pure_pursuit::PurePursuit;
 use crate::planning::trials::vehicle::{Vehicle, VehicleState};
 use crate::world::driving::drive::{pitch_roll_deg, vehicle_pose_on};
@@ -436,7 +436,7 @@ pub fn run_trials(
 mod tests {
     use super::*;
     use crate::planning::grid::GridFrame;
-    use crate::planning::trials::metrics::max_cross_track_error;
+    use crate::planning::polyline::max_cross_track_error;
     use crate::world::driving::platform::{PlatformKind, ALL_PLATFORMS};
 
     /// Map side and cell, metres.
@@ -592,7 +592,7 @@ mod tests {
     }
 
     fn metrics_len(path: &[[f64; 2]]) -> f64 {
-        crate::planning::trials::metrics::path_length(path)
+        crate::planning::polyline::path_length(path)
     }
 
     #[test]

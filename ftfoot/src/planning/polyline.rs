@@ -1,5 +1,6 @@
-//! Distances between driven trajectories and paths, metres: on the polylines themselves
-//! (point-to-segment), not on their vertices.
+//! Polylines in the ground plane, metres: length, and the distances between driven
+//! trajectories and paths taken on the polylines themselves (point-to-segment), not on their
+//! vertices. Planners and trials share them.
 
 /// Step at which [`hausdorff`] densifies the polylines, metres. The sampled directed distance
 /// is at most half a step below the exact one on the polyline (the distance to a polyline is
