@@ -159,7 +159,7 @@ pub fn run_benchmark(a: &BenchmarkArgs) -> Result<()> {
             r.results.iter().map(|res| {
                 serde_json::json!({
                     "route": res.route, "method": res.method, "frames": [r.route.frames.start, r.route.frames.end],
-                    "start": r.route.start, "goal": r.route.goal, "seen_fraction": res.seen_fraction,
+                    "start": r.route.start(), "goal": r.route.goal(), "seen_fraction": res.seen_fraction,
                     "row": res.row(),
                     "plans": res.plans.iter().map(|p| serde_json::json!({
                         "length_m": p.plan.length_m, "cost": p.plan.cost, "runtime_s": p.plan.runtime_s,

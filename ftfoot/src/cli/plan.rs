@@ -79,12 +79,7 @@ pub fn run_plan(a: &PlanArgs) -> Result<()> {
     writable_folder(&a.out)?;
     let map = read_map(&a.map, &a.platform)?;
     let radius = clearance_radius(&platform, 0.0);
-    let defaults = BenchmarkConfig::default();
-    let mut grid = map.fill_gaps(defaults.fill_gaps_m);
-    for c in grid.cost.iter_mut().filter(|c| c.is_nan()) {
-        *c = defaults.unknown_cost;
-    }
-    let grid = grid.inflate(radius);
+    let grid = BenchmarkConfig::default().priced(&map).inflate(radius);
     let planned = plan(&grid, start, goal, &cfg, a.seed)
         .map_err(|e| Error::Config(format!("no plan on {}: {e}", a.map.display())))?;
     let mut csv = String::from("x,y\n");

@@ -115,6 +115,18 @@ impl BenchmarkConfig {
         Ok(())
     }
 
+    /// `map` as the planners price it: narrow unknown gaps filled, what stays unseen at
+    /// `unknown_cost` (or unknown, planned as blocked, when that is 1 or more).
+    pub fn priced(&self, map: &CostGrid) -> CostGrid {
+        let mut grid = map.fill_gaps(self.fill_gaps_m);
+        if self.unknown_cost < 1.0 {
+            for c in grid.cost.iter_mut().filter(|c| c.is_nan()) {
+                *c = self.unknown_cost;
+            }
+        }
+        grid
+    }
+
     /// The frame windows of the routes over `frames` frames.
     pub fn route_windows(&self, frames: usize) -> Vec<Range<usize>> {
         let n = self.routes;
@@ -124,13 +136,11 @@ impl BenchmarkConfig {
     }
 }
 
-/// Where a route's plans start and end, and the drive between them.
+/// A route: the data platform's drive from where its plans start to where they end.
 pub struct Route {
     pub index: usize,
     pub frames: Range<usize>,
-    pub start: [f64; 2],
-    pub goal: [f64; 2],
-    /// The data platform's drive from the start to the goal.
+    /// At least two points: the start, then the drive, then the goal.
     pub driven: Vec<[f64; 2]>,
 }
 
@@ -155,18 +165,21 @@ impl Route {
             ));
         }
         let first = ((points.len() as f64 * start_fraction) as usize).min(points.len() - 2);
-        let driven = points[first..].to_vec();
         Ok(Route {
             index,
             frames,
-            start: driven[0],
-            goal: driven[driven.len() - 1],
-            driven,
+            driven: points[first..].to_vec(),
         })
     }
-}
 
-impl Route {
+    pub fn start(&self) -> [f64; 2] {
+        self.driven[0]
+    }
+
+    pub fn goal(&self) -> [f64; 2] {
+        self.driven[self.driven.len() - 1]
+    }
+
     /// Moves the start forward and the goal back along the drive to the nearest poses where
     /// `grid` (the ground truth's planning grid, before its start and goal are cleared) has
     /// the vehicle free: a camera-only map has not seen the ground just past a U-turn or
@@ -184,8 +197,6 @@ impl Route {
             return;
         }
         self.driven = self.driven[first..=last].to_vec();
-        self.start = self.driven[0];
-        self.goal = self.driven[self.driven.len() - 1];
     }
 }
 
@@ -198,22 +209,9 @@ pub fn planning_grid(
     radius_m: f64,
     cfg: &BenchmarkConfig,
 ) -> CostGrid {
-    let mut grid = map.fill_gaps(cfg.fill_gaps_m);
-    if cfg.unknown_cost < 1.0 {
-        for c in grid.cost.iter_mut().filter(|c| c.is_nan()) {
-            *c = cfg.unknown_cost;
-        }
-    }
-    let f = grid.frame;
-    for centre in [route.start, route.goal] {
-        for j in 0..f.rows {
-            for i in 0..f.cols {
-                let [x, y] = f.centre(i, j);
-                if (x - centre[0]).hypot(y - centre[1]) <= radius_m + f.cell {
-                    grid.cost[j * f.cols + i] = 0.0;
-                }
-            }
-        }
+    let mut grid = cfg.priced(map);
+    for centre in [route.start(), route.goal()] {
+        grid.fill_disc(centre, radius_m + grid.frame.cell, 0.0);
     }
     grid.inflate(radius_m)
 }
@@ -227,6 +225,7 @@ pub fn clearance_radius(platform: &Platform, extra_m: f64) -> f64 {
 }
 
 /// One planned path, driven.
+#[derive(Clone)]
 pub struct DrivenPlan {
     pub plan: Plan,
     pub trials: TrialSummary,
@@ -313,7 +312,7 @@ pub fn plan_and_drive(
     let seed = |k: usize| cfg.seed * 1_000_003 + (route.index * 1000 + k) as u64;
     let outcomes: Vec<_> = (0..count)
         .into_par_iter()
-        .map(|k| plan(grid, route.start, route.goal, &cfg.planner, seed(k)))
+        .map(|k| plan(grid, route.start(), route.goal(), &cfg.planner, seed(k)))
         .collect();
     let mut driven = Vec::new();
     let mut failures: Vec<(String, usize)> = Vec::new();
@@ -357,16 +356,6 @@ pub fn plan_and_drive(
         }
     }
     (driven, failures)
-}
-
-impl Clone for DrivenPlan {
-    fn clone(&self) -> Self {
-        DrivenPlan {
-            plan: self.plan.clone(),
-            trials: self.trials.clone(),
-            hausdorff_m: self.hausdorff_m,
-        }
-    }
 }
 
 /// The table as Markdown, in the paper's layout: one row per method, SR / CTE / HD per

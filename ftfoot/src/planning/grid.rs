@@ -129,6 +129,23 @@ impl CostGrid {
         CostGrid { frame, cost }
     }
 
+    /// Sets every cell within `radius_m` of `centre` to `value`.
+    pub fn fill_disc(&mut self, centre: [f64; 2], radius_m: f64, value: f32) {
+        let r = [radius_m; 2];
+        let (window, i0, j0) = self.frame.window(
+            [centre[0] - r[0], centre[1] - r[1]],
+            [centre[0] + r[0], centre[1] + r[1]],
+        );
+        for j in j0..j0 + window.rows {
+            for i in i0..i0 + window.cols {
+                let [x, y] = self.frame.centre(i, j);
+                if (x - centre[0]).hypot(y - centre[1]) <= radius_m {
+                    self.cost[j * self.frame.cols + i] = value;
+                }
+            }
+        }
+    }
+
     /// Fills unknown gaps narrower than `max_gap_m` between observed cells: an unknown cell
     /// with observed cells on both sides of it within the gap, along a row or a column, takes
     /// the highest of their costs (so a gap between free cells is free and one beside an
