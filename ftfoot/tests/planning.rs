@@ -10,7 +10,7 @@ use indicatif::ProgressBar;
 
 use ftfoot::planning::accumulate::AccumulateConfig;
 use ftfoot::planning::costmap::{agreement, build_maps};
-use ftfoot::planning::views::Method;
+use ftfoot::planning::views::{Method, WorldFrames};
 use ftfoot::planning::world_truth::WorldTruth;
 use ftfoot::world::{generate, GenerateConfig, Layout};
 
@@ -46,7 +46,7 @@ fn s(p: &Path) -> &str {
 fn the_truth_through_the_accumulation_agrees_with_the_world_cost_map() {
     let base = world("agree", 30);
     let root = base.join("world");
-    let frames = ftfoot::cli::planning::open_world(&root, "testing", None).unwrap();
+    let frames = WorldFrames::open(&root, "testing", None).unwrap();
     let truth = WorldTruth::read(&frames.extras, "warthog").unwrap();
     let method = Method::Truth {
         platform: "warthog".into(),

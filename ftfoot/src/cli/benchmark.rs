@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::planning::{method_for, open_world, platform_named, MethodArg};
+use super::planning::{method_for, platform_named, MethodArg};
 use super::writable_folder;
 use crate::error::{Error, Result};
 use crate::planning::benchmark::{csv, markdown, run, BenchmarkConfig, RouteRun, Row};
 use crate::planning::figure::{cost_map_figure, MapLayer};
-use crate::planning::views::Method;
+use crate::planning::views::{Method, WorldFrames};
 use crate::planning::world_truth::WorldTruth;
 use crate::train::config::read_toml;
 
@@ -100,7 +100,7 @@ pub fn run_benchmark(a: &BenchmarkArgs) -> Result<()> {
     for arg in [MethodArg::Geometry, MethodArg::Footprint, MethodArg::Truth] {
         methods.push(method_for(arg, None, platform)?.0);
     }
-    let world = open_world(data, &a.split, trained.as_ref())?;
+    let world = WorldFrames::open(data, &a.split, trained.as_ref())?;
     let truth = WorldTruth::read(&world.extras, platform.name())?;
     let config_path = a.out.join("config.toml");
     std::fs::write(&config_path, toml::to_string_pretty(&cfg)?)

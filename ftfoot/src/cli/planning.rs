@@ -1,5 +1,6 @@
-//! The planning half of the command line: `costmap` (one method's global map of a split,
-//! compared with the world's truth) and, in `benchmark`, `plan` and `benchmark-planning`.
+//! `ftfoot costmap` (one method's global map of a split, compared with the world's truth)
+//! and what the planning commands share: platform names, frame ranges, methods by name.
+//! `plan` and `benchmark-planning` are in `plan.rs` and `benchmark.rs`.
 
 use std::path::{Path, PathBuf};
 
@@ -7,7 +8,7 @@ use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 
 use super::writable_folder;
-use crate::data::{DataConfig, DatasetLayout, FootprintHeights, Source};
+use crate::data::DataConfig;
 use crate::error::{Error, Result};
 use crate::planning::accumulate::AccumulateConfig;
 use crate::planning::costmap::{agreement, build_maps};
@@ -16,7 +17,6 @@ use crate::planning::map_files::write_map;
 use crate::planning::views::{Method, WorldFrames};
 use crate::planning::world_truth::WorldTruth;
 use crate::train::checkpointing::load_trained;
-use crate::world::writers::extras::ExtrasWriter;
 use crate::world::PlatformKind;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -82,35 +82,6 @@ pub fn frame_range(spec: Option<&str>, len: usize) -> Result<std::ops::Range<usi
     Ok(a..b)
 }
 
-/// Opens a world split for maps: the sample size of `trained` (or the world's own camera
-/// size), footprints under each future pose (the ground actually driven).
-pub fn open_world(root: &Path, split: &str, trained: Option<&DataConfig>) -> Result<WorldFrames> {
-    let mut data = trained.cloned().unwrap_or_else(|| DataConfig {
-        layout: DatasetLayout::Orfd,
-        footprint_heights: FootprintHeights::Poses,
-        height: 180,
-        width: 320,
-        ..DataConfig::default()
-    });
-    data.root = root.to_path_buf();
-    data.max_frames = 0;
-    if data.layout != DatasetLayout::Orfd {
-        return Err(Error::Config(
-            "planning reads the procedural world in the ORFD layout (generate --layout orfd)"
-                .into(),
-        ));
-    }
-    let source = Source::open(&data, split, false)?;
-    let extras = ExtrasWriter::dir(root, split);
-    if !extras.join("costmap").join("meta.json").exists() {
-        return Err(Error::Config(format!(
-            "{} holds no world extras: planning needs a procedural world (ftfoot generate)",
-            extras.display()
-        )));
-    }
-    Ok(WorldFrames { source, extras })
-}
-
 /// The method `arg` stands for (loading the checkpoint for a model) and the data config its
 /// frames must be served with.
 pub fn method_for(
@@ -151,7 +122,7 @@ pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
     writable_folder(&a.out)?;
     let platform = platform_named(&a.platform)?;
     let (method, trained) = method_for(a.method, a.checkpoint.as_deref(), platform)?;
-    let world = open_world(&a.data, &a.split, trained.as_ref())?;
+    let world = WorldFrames::open(&a.data, &a.split, trained.as_ref())?;
     let frames = frame_range(a.frames.as_deref(), world.len())?;
     let truth = WorldTruth::read(&world.extras, platform.name())?;
     let cfg = AccumulateConfig {

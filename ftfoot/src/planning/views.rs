@@ -12,7 +12,9 @@ use std::time::Instant;
 use autograd::{Tape, Tensor};
 
 use super::accumulate::{FrameGeometry, FrameView};
-use crate::data::{FrameSource, OrfdDataset, SampleConfig, Source};
+use crate::data::{
+    DataConfig, DatasetLayout, FootprintHeights, FrameSource, OrfdDataset, SampleConfig, Source,
+};
 use crate::error::{Error, Result};
 use crate::eval::geometry::slope_plane;
 use crate::eval::normalisation::Normalisation;
@@ -21,6 +23,7 @@ use crate::formats::freespace;
 use crate::formats::image::read_gray;
 use crate::formats::DepthImage;
 use crate::model::FtFoot;
+use crate::world::writers::extras::ExtrasWriter;
 
 /// Where a map's per-frame traversability comes from.
 pub enum Method {
@@ -56,15 +59,45 @@ pub struct WorldFrames {
     pub extras: PathBuf,
 }
 
+/// The layout planning reads, the only one whose frames carry dense depth and poses.
+fn orfd_only() -> Error {
+    Error::Config(
+        "planning reads the procedural world in the ORFD layout (generate --layout orfd)".into(),
+    )
+}
+
 impl WorldFrames {
+    /// Opens a world split for maps: served as `trained` was (its sample size), or at the
+    /// demo's 180 x 320 with footprints under each future pose (the ground actually driven).
+    pub fn open(root: &Path, split: &str, trained: Option<&DataConfig>) -> Result<WorldFrames> {
+        let mut data = trained.cloned().unwrap_or_else(|| DataConfig {
+            layout: DatasetLayout::Orfd,
+            footprint_heights: FootprintHeights::Poses,
+            height: 180,
+            width: 320,
+            ..DataConfig::default()
+        });
+        data.root = root.to_path_buf();
+        data.max_frames = 0;
+        if data.layout != DatasetLayout::Orfd {
+            return Err(orfd_only());
+        }
+        let source = Source::open(&data, split, false)?;
+        let extras = ExtrasWriter::dir(root, split);
+        if !extras.join("costmap").join("meta.json").exists() {
+            return Err(Error::Config(format!(
+                "{} holds no world extras: planning needs a procedural world (ftfoot generate)",
+                extras.display()
+            )));
+        }
+        Ok(WorldFrames { source, extras })
+    }
+
     /// The ORFD dataset behind the source (the only layout planning reads).
     pub fn orfd(&self) -> Result<&OrfdDataset> {
         match &self.source {
             Source::Orfd(ds) => Ok(ds),
-            Source::Rellis(_) => Err(Error::Config(
-                "planning reads the procedural world in the ORFD layout (generate --layout orfd)"
-                    .into(),
-            )),
+            Source::Rellis(_) => Err(orfd_only()),
         }
     }
 

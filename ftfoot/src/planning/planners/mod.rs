@@ -18,8 +18,8 @@ pub mod transition;
 
 use std::time::Instant;
 
-pub use config::{PlannerConfig, PlannerKind, RrtConfig, TrrtConfig};
 pub use crate::planning::polyline::path_length;
+pub use config::{PlannerConfig, PlannerKind, RrtConfig, TrrtConfig};
 pub use cost::path_cost;
 
 use crate::planning::grid::CostGrid;
