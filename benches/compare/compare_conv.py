@@ -9,16 +9,27 @@ then the same cases in PyTorch (2 threads, float32, NCHW); the table gives, per 
 over the rounds of each round's median. "fwd" runs without recording (torch.no_grad); "fwd+bwd"
 records the op, forms the same loss sum(y * g) in both frameworks (our tape needs a scalar root)
 and runs backward to the input and the weights (gamma and beta for batch norm).
+`--cap avx2` caps both sides' kernels at AVX2 (isa_cap.py: FOOTPRINTS_MAX_ISA for ours, set
+before torch is imported for PyTorch's).
 """
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
+import sys
 import time
 
-import torch
-import torch.nn.functional as F
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import isa_cap  # noqa: E402
+
+# Before torch loads its libraries: they read their caps from the environment.
+CAP = isa_cap.apply_before_torch(sys.argv[1:])
+
+import torch  # noqa: E402
+import torch.nn.functional as F  # noqa: E402
 
 torch.set_num_threads(2)
 
@@ -69,7 +80,8 @@ def torch_case(c):
 
 def ours(filter_):
     cmd = ["cargo", "bench", "-q", "--bench", "conv_compare", "--"] + ([filter_] if filter_ else [])
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    env = isa_cap.ours_env(CAP)
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
 
@@ -77,6 +89,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--filter", default="")
+    isa_cap.add_argument(ap)
     args = ap.parse_args()
     rust, torch_t = {}, {}
     cases = []
@@ -102,7 +115,8 @@ def main():
               f"| {ob / tb:.2f} | {gf} |")
     rs = [r for r, _ in ratios]
     print(f"\nfwd+bwd ratio ours/PyTorch: median {statistics.median(rs):.2f}, max {max(rs):.2f} "
-          f"({max(ratios)[1]}); {args.rounds} alternating rounds, torch {torch.__version__}")
+          f"({max(ratios)[1]}); {args.rounds} alternating rounds, torch {torch.__version__}; "
+          f"cap {args.cap or 'none'} (torch dispatches to {isa_cap.torch_capability(torch)})")
 
 
 if __name__ == "__main__":

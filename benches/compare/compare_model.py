@@ -12,6 +12,8 @@ weights, backward, AdamW with the reference's two parameter groups, zero_grad. I
 one eval-mode forward without gradients. Each side times as model_step.rs does: 2 warm-up calls,
 then the median of at least 5 timed calls over S seconds (S / 2 for inference). The table gives
 the median over the rounds of each round's median.
+`--cap avx2` caps both sides' kernels at AVX2 (isa_cap.py: FOOTPRINTS_MAX_ISA for ours, set
+before torch is imported for PyTorch's).
 """
 
 import argparse
@@ -25,6 +27,11 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, HERE)
+import isa_cap  # noqa: E402
+
+# Before ftfoot_torch imports torch: torch's libraries read their caps from the environment.
+CAP = isa_cap.apply_before_torch(sys.argv[1:])
+
 import ftfoot_torch  # noqa: E402
 
 THREADS = 2
@@ -33,7 +40,7 @@ THREADS = 2
 def ours(size, seconds, variant):
     cmd = ["cargo", "bench", "--bench", "model_step", "--", "--size", size,
            "--seconds", str(seconds), "--variant", variant]
-    env = dict(os.environ, RAYON_NUM_THREADS=str(THREADS))
+    env = dict(isa_cap.ours_env(CAP), RAYON_NUM_THREADS=str(THREADS))
     out = subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True, text=True)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     if not lines:
@@ -64,12 +71,14 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--variant", default="gfl4", choices=sorted(ftfoot_torch.VARIANTS))
+    isa_cap.add_argument(ap)
     a = ap.parse_args()
 
     rows = [measure(size, a.rounds, a.seconds, a.variant) for size in a.size.split(",")]
     name = ftfoot_torch.VARIANTS[a.variant]
     print(f"{name}, float32, batch 1, {THREADS} threads, median of {a.rounds} alternating rounds "
-          f"of {a.seconds:g} s each; ratio = ours / PyTorch")
+          f"of {a.seconds:g} s each; ratio = ours / PyTorch; cap {a.cap or 'none'} "
+          f"(torch dispatches to {isa_cap.torch_capability(ftfoot_torch.torch)})")
     print()
     print("| size | ours train step ms | PyTorch train step ms | ratio "
           "| ours inference ms | PyTorch inference ms | ratio |")

@@ -1,38 +1,123 @@
-//! A direct f32 convolution for x86-64 CPUs with AVX-512 (detected at run time), without im2col.
+//! A direct f32 convolution for x86-64 CPUs with AVX-512 or AVX2 + FMA, without im2col.
 //!
 //! Why: for the few-channel layers the column matrix is `kh*kw` times the input, and writing and
 //! reading it back costs as much as the GEMM itself. Here each image is copied once into a
 //! zero-padded buffer, split by column phase so that a strided conv reads unit-stride rows
 //! (padded column `c` lives in phase `c % stride`, at index `c / stride`). A register block of
-//! 8 output channels by up to 3 vectors of 16 output pixels along a row accumulates every tap
-//! `(ci, ki, kj)`: one load per vector, one broadcast weight per channel, 8 x 3 FMAs.
-//! f64 and other CPUs keep the im2col + GEMM path (the tests compare the two).
+//! `co` output channels by up to `xv` vectors of output pixels along a row accumulates every tap
+//! `(ci, ki, kj)`: one load per vector, one broadcast weight per channel, `co * xv` FMAs.
+//!
+//! The setup (padded copy, tap offsets, packed weights, the split into row tasks) is shared; only
+//! the block differs per instruction set (`Isa`, run-time detection under `FOOTPRINTS_MAX_ISA`):
+//! - AVX-512 (32 zmm registers): 8 channels x 3 vectors of 16 pixels, 24 accumulators;
+//! - AVX2 (16 ymm registers): 4 channels x 3 vectors of 8 pixels, 12 accumulators + 3 inputs + 1
+//!   weight.
+//!
+//! f64, grouped convs, other CPUs and, on AVX2, the deep convs (`AVX2_MAX_TAPS`) keep the
+//! im2col + GEMM path (the tests compare both blocks with it).
 
 use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
 use super::im2col::gather_strided;
+use crate::cpu::isa;
 use crate::Float;
 
-/// Output channels per register block.
-const CO: usize = 8;
-/// f32 lanes of one AVX-512 vector.
-const LANES: usize = 16;
-/// Vectors along the output row per register block (8 x 3 accumulators of the 32 registers).
-const XV: usize = 3;
-
-/// Whether the running CPU has the kernel's instructions.
-pub fn available() -> bool {
-    crate::cpu::wide::has_avx512()
+/// The instruction set of the register block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    Avx512,
+    Avx2,
 }
 
-/// Whether the direct kernel handles `g`: one group (it beat im2col + GEMM on every benched
-/// shape, 4 to 128 input channels).
-fn suits(g: &ConvGeometry) -> bool {
-    g.groups == 1 && available()
+/// A register block: `co` output channels by up to `xv` vectors of `lanes` output pixels.
+/// With `no_single`, a row whose blocks would end in a single vector ends in two blocks of
+/// `ceil(xv / 2)` and `xv + 1 - ceil(xv / 2)` vectors instead.
+#[derive(Clone, Copy, Debug)]
+struct Shape {
+    co: usize,
+    lanes: usize,
+    xv: usize,
+    no_single: bool,
 }
 
-/// `conv_forward` by the direct kernel when `T` is f32 and `g` suits it, else `None`.
+impl Shape {
+    /// The register blocks of a row of `vectors` vectors: `(first vector, vectors)`.
+    fn row_blocks(self, vectors: usize) -> Vec<(usize, usize)> {
+        let mut out: Vec<(usize, usize)> = (0..vectors)
+            .step_by(self.xv)
+            .map(|v0| (v0, (vectors - v0).min(self.xv)))
+            .collect();
+        if self.no_single && out.len() >= 2 && out[out.len() - 1].1 == 1 {
+            let v0 = out[out.len() - 2].0;
+            let half = self.xv.div_ceil(2);
+            out.truncate(out.len() - 2);
+            out.extend([(v0, half), (v0 + half, self.xv + 1 - half)]);
+        }
+        out
+    }
+}
+
+/// 8 x 3 accumulators of the 32 zmm registers (measured best in the first AVX-512 version).
+const AVX512: Shape = Shape {
+    co: 8,
+    lanes: 16,
+    xv: 3,
+    // A single vector still has 8 accumulators; 2 + 2 measured no faster.
+    no_single: false,
+};
+/// 4 x 3 accumulators, 3 inputs and 1 broadcast weight: the 16 ymm registers. 4 channels divide
+/// the model's channel counts (8 to 128), so no block computes unused channels.
+const AVX2: Shape = Shape {
+    co: 4,
+    lanes: 8,
+    xv: 3,
+    // A single vector would have 4 accumulators, too few to hide the FMA latency, and 5 loads
+    // per 4 FMAs: 3 + 1 becomes 2 + 2.
+    no_single: true,
+};
+
+impl Isa {
+    fn shape(self) -> Shape {
+        match self {
+            Isa::Avx512 => AVX512,
+            Isa::Avx2 => AVX2,
+        }
+    }
+
+    /// Whether the CPU has the block's instructions (whatever the cap).
+    pub fn on_cpu(self) -> bool {
+        match self {
+            Isa::Avx512 => isa::cpu_has_avx512(),
+            Isa::Avx2 => isa::cpu_has_avx2_fma(),
+        }
+    }
+}
+
+/// Taps (`C_in * kh * kw`) up to which the AVX2 block beats im2col + GEMM. Measured under
+/// `FOOTPRINTS_MAX_ISA=avx2` at the model's shapes (benches/README.md): faster at 100-144 taps
+/// (0.5-0.8x the time), even at 288 (32->32), slower at 576 (64->64, 1.14x) and 1152 (1.55x).
+/// faer's GEMM is not capped, so the im2col side ran AVX-512 GEMMs there: on a CPU without
+/// AVX-512 the crossover is likely higher.
+const AVX2_MAX_TAPS: usize = 288;
+
+/// The block `conv_forward` uses for `g` on this CPU under the cap, or `None` for im2col + GEMM.
+/// One group only; on AVX-512 every one-group conv (it beat im2col + GEMM on every benched
+/// shape, 4 to 128 input channels), on AVX2 the shallow ones (`AVX2_MAX_TAPS`).
+fn pick(g: &ConvGeometry) -> Option<Isa> {
+    if g.groups != 1 {
+        None
+    } else if isa::has_avx512() {
+        Some(Isa::Avx512)
+    } else if g.col_rows() <= AVX2_MAX_TAPS && Isa::Avx2.on_cpu() {
+        Some(Isa::Avx2)
+    } else {
+        None
+    }
+}
+
+/// `conv_forward` by the direct kernel when `T` is f32 and `pick` finds a block for `g`, else
+/// `None`.
 pub fn try_forward<T: Float>(
     x: &[T],
     w: &[T],
@@ -40,11 +125,9 @@ pub fn try_forward<T: Float>(
     g: &ConvGeometry,
 ) -> Option<Vec<T>> {
     let (x, w) = (T::as_f32(x)?, T::as_f32(w)?);
-    if !suits(g) {
-        return None;
-    }
+    let isa = pick(g)?;
     let bias = bias.map(|b| T::as_f32(b).expect("bias of the f32 input's type"));
-    T::from_f32_vec(forward_f32(x, w, bias, g))
+    T::from_f32_vec(forward_f32(x, w, bias, g, isa))
 }
 
 /// The input of every image, zero-padded and split by column phase:
@@ -57,14 +140,15 @@ struct Padded {
 }
 
 impl Padded {
-    fn new(x: &[f32], g: &ConvGeometry, vectors: usize) -> Padded {
+    /// The padded copy for rows of `vectors` vectors of `lanes` pixels.
+    fn new(x: &[f32], g: &ConvGeometry, vectors: usize, lanes: usize) -> Padded {
         let (h, wi) = g.in_hw;
         let (ph, pw) = g.padding;
         let phases = g.stride.1;
         let rows = h + 2 * ph;
-        // Every vector of the last register block may read its 16 lanes from the farthest tap.
+        // Every vector of the last register block may read all its lanes from the farthest tap.
         let reach = (g.kernel.1 - 1) * g.dilation.1 / phases;
-        let width = (vectors * LANES + reach).max((wi + 2 * pw).div_ceil(phases));
+        let width = (vectors * lanes + reach).max((wi + 2 * pw).div_ceil(phases));
         let plane = phases * rows * width;
         let len = g.batch * g.c_in * plane;
         let mut data: Vec<f32> = Vec::with_capacity(len);
@@ -130,16 +214,16 @@ impl Padded {
     }
 }
 
-/// The weights regrouped per block of `CO` output channels, `[block][tap][CO]` (channels beyond
+/// The weights regrouped per block of `co` output channels, `[block][tap][co]` (channels beyond
 /// `C_out` are zero), so that one tap's weights are adjacent.
-fn pack_weights(w: &[f32], g: &ConvGeometry) -> Vec<f32> {
+fn pack_weights(w: &[f32], g: &ConvGeometry, co: usize) -> Vec<f32> {
     let taps = g.col_rows();
-    let blocks = g.c_out.div_ceil(CO);
-    let mut out = vec![0.0; blocks * taps * CO];
-    for (co, wc) in w.chunks_exact(taps).enumerate() {
-        let (blk, lane) = (co / CO, co % CO);
+    let blocks = g.c_out.div_ceil(co);
+    let mut out = vec![0.0; blocks * taps * co];
+    for (c, wc) in w.chunks_exact(taps).enumerate() {
+        let (blk, lane) = (c / co, c % co);
         for (t, &v) in wc.iter().enumerate() {
-            out[(blk * taps + t) * CO + lane] = v;
+            out[(blk * taps + t) * co + lane] = v;
         }
     }
     out
@@ -158,19 +242,29 @@ impl Out {
     }
 }
 
-/// `y = conv(x, w) (+ bias)` for one group. Panics if the CPU lacks AVX-512 (a bug in the
-/// caller, which checks `available`).
-pub fn forward_f32(x: &[f32], w: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+/// `y = conv(x, w) (+ bias)` for one group, with the register block of `isa`. Panics if the CPU
+/// lacks `isa` (a bug in the caller, which checks `pick` or `Isa::on_cpu`).
+pub fn forward_f32(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    isa: Isa,
+) -> Vec<f32> {
     assert!(
-        g.groups == 1 && available(),
+        g.groups == 1 && isa.on_cpu(),
         "direct conv called without its requirements"
     );
+    let shape = isa.shape();
+    let (co, lanes) = (shape.co, shape.lanes);
     let (ho, wo) = g.out_hw;
-    let vectors = wo.div_ceil(LANES);
-    let padded = Padded::new(x, g, vectors);
+    let vectors = wo.div_ceil(lanes);
+    let row_blocks = shape.row_blocks(vectors);
+    let padded = Padded::new(x, g, vectors, lanes);
     let taps = padded.tap_offsets(g);
-    let packed = pack_weights(w, g);
-    let mut bias_pk = vec![0.0; g.c_out.div_ceil(CO) * CO];
+    let packed = pack_weights(w, g, co);
+    let blocks = g.c_out.div_ceil(co);
+    let mut bias_pk = vec![0.0; blocks * co];
     if let Some(b) = bias {
         bias_pk[..g.c_out].copy_from_slice(b);
     }
@@ -182,28 +276,26 @@ pub fn forward_f32(x: &[f32], w: &[f32], bias: Option<&[f32]>, g: &ConvGeometry)
         let (b, oh) = (task / ho, task % ho);
         let xq = &padded.data[b * image_len..(b + 1) * image_len];
         let row_start = oh * g.stride.0 * padded.width;
-        for v0 in (0..vectors).step_by(XV) {
-            for blk in 0..g.c_out.div_ceil(CO) {
+        for &(v0, v) in &row_blocks {
+            for blk in 0..blocks {
                 let rows = Rows {
                     xq,
-                    start: row_start + v0 * LANES,
+                    start: row_start + v0 * lanes,
                     taps: &taps,
-                    weights: &packed[blk * taps.len() * CO..(blk + 1) * taps.len() * CO],
-                    bias: &bias_pk[blk * CO..(blk + 1) * CO],
+                    weights: &packed[blk * taps.len() * co..(blk + 1) * taps.len() * co],
+                    bias: &bias_pk[blk * co..(blk + 1) * co],
                 };
-                let channels = (g.c_out - blk * CO).min(CO);
-                let first = ((b * g.c_out + blk * CO) * ho + oh) * wo + v0 * LANES;
-                let pixels = wo - v0 * LANES;
+                let store = Store {
+                    channels: (g.c_out - blk * co).min(co),
+                    plane: g.out_plane(),
+                    pixels: wo - v0 * lanes,
+                };
+                let first = ((b * g.c_out + blk * co) * ho + oh) * wo + v0 * lanes;
+                rows.check(v * lanes, co);
                 // SAFETY: row `oh` of image `b` belongs to this task alone; the block writes
-                // `channels` planes of `y` from `first`, at most `pixels` values each.
-                unsafe {
-                    let dst = out.base().add(first);
-                    match vectors - v0 {
-                        1 => rows.block::<1>(dst, g.out_plane(), channels, pixels),
-                        2 => rows.block::<2>(dst, g.out_plane(), channels, pixels),
-                        _ => rows.block::<XV>(dst, g.out_plane(), channels, pixels),
-                    }
-                }
+                // `channels` planes of `y` from `first`, at most `pixels` values each; the CPU
+                // has `isa` (asserted above) and `rows` was checked for `v` vectors.
+                unsafe { rows.block(isa, v, out.base().add(first), store) };
             }
         }
     });
@@ -222,35 +314,67 @@ struct Rows<'a> {
     bias: &'a [f32],
 }
 
+/// Where a block stores: its first `channels` planes (`plane` apart), at most `pixels` each.
+#[derive(Clone, Copy)]
+struct Store {
+    channels: usize,
+    plane: usize,
+    pixels: usize,
+}
+
 impl Rows<'_> {
-    /// Computes `V` vectors of output pixels for `CO` channels and stores the first `channels`
-    /// planes (`plane` apart) of at most `pixels` values from `dst`.
+    /// Panics unless a block of `co` channels may read `pixels` values from every tap (a bug).
+    fn check(&self, pixels: usize, co: usize) {
+        let needed = self.start + self.taps.last().copied().unwrap_or(0) + pixels;
+        assert!(needed <= self.xq.len(), "padded input too small: a bug");
+        assert_eq!(self.weights.len(), self.taps.len() * co);
+        assert_eq!(self.bias.len(), co);
+    }
+
+    /// Runs the block of `isa` over `v` vectors (at most its `xv`).
     ///
     /// # Safety
-    /// The CPU must have AVX-512F; `dst` must be valid for those writes.
+    /// The CPU must have `isa`; `check` must have passed for `v` vectors of `isa`'s block;
+    /// `dst` must be valid for the writes `store` describes.
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn block(&self, isa: Isa, v: usize, dst: *mut f32, store: Store) {
+        // SAFETY: forwarded from the caller.
+        unsafe {
+            match (isa, v) {
+                (Isa::Avx512, 1) => self.avx512::<1>(dst, store),
+                (Isa::Avx512, 2) => self.avx512::<2>(dst, store),
+                (Isa::Avx512, _) => self.avx512::<{ AVX512.xv }>(dst, store),
+                (Isa::Avx2, 1) => self.avx2::<1>(dst, store),
+                (Isa::Avx2, 2) => self.avx2::<2>(dst, store),
+                (Isa::Avx2, _) => self.avx2::<{ AVX2.xv }>(dst, store),
+            }
+        }
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    unsafe fn block(&self, _: Isa, _: usize, _: *mut f32, _: Store) {
+        unreachable!("no `Isa` is on the CPU off x86-64")
+    }
+
+    /// The AVX-512 block: `V` vectors of 16 pixels for 8 channels.
+    ///
+    /// # Safety
+    /// As `block`, with AVX-512F.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block<const V: usize>(
-        &self,
-        dst: *mut f32,
-        plane: usize,
-        channels: usize,
-        pixels: usize,
-    ) {
+    unsafe fn avx512<const V: usize>(&self, dst: *mut f32, store: Store) {
         use std::arch::x86_64::*;
-        let mut acc = [[_mm512_setzero_ps(); V]; CO];
-        for (co, a) in acc.iter_mut().enumerate() {
-            *a = [_mm512_set1_ps(self.bias[co]); V];
+        const { assert!(AVX512.lanes == 16) };
+        let mut acc = [[_mm512_setzero_ps(); V]; AVX512.co];
+        for (a, &b) in acc.iter_mut().zip(self.bias) {
+            *a = [_mm512_set1_ps(b); V];
         }
-        let needed = self.start + self.taps.last().copied().unwrap_or(0) + V * LANES;
-        assert!(needed <= self.xq.len(), "padded input too small: a bug");
-        assert_eq!(self.weights.len(), self.taps.len() * CO);
         let base = self.xq.as_ptr().add(self.start);
-        for (&off, wt) in self.taps.iter().zip(self.weights.chunks_exact(CO)) {
+        for (&off, wt) in self.taps.iter().zip(self.weights.chunks_exact(AVX512.co)) {
             let p = base.add(off);
             let mut xs = [_mm512_setzero_ps(); V];
             for (v, xv) in xs.iter_mut().enumerate() {
-                *xv = _mm512_loadu_ps(p.add(v * LANES));
+                *xv = _mm512_loadu_ps(p.add(v * 16));
             }
             for (a, &wv) in acc.iter_mut().zip(wt) {
                 let wv = _mm512_set1_ps(wv);
@@ -259,11 +383,11 @@ impl Rows<'_> {
                 }
             }
         }
-        for (co, a) in acc.iter().enumerate().take(channels) {
+        for (c, a) in acc.iter().enumerate().take(store.channels) {
             for (v, &av) in a.iter().enumerate() {
-                let p = dst.add(co * plane + v * LANES);
-                let left = pixels.saturating_sub(v * LANES);
-                if left >= LANES {
+                let p = dst.add(c * store.plane + v * 16);
+                let left = store.pixels.saturating_sub(v * 16);
+                if left >= 16 {
                     _mm512_storeu_ps(p, av);
                 } else if left > 0 {
                     _mm512_mask_storeu_ps(p, ((1u32 << left) - 1) as u16, av);
@@ -272,20 +396,59 @@ impl Rows<'_> {
         }
     }
 
-    #[cfg(not(target_arch = "x86_64"))]
-    unsafe fn block<const V: usize>(&self, _: *mut f32, _: usize, _: usize, _: usize) {
-        unreachable!("`available` is false off x86-64")
+    /// The AVX2 block: `V` vectors of 8 pixels for 4 channels.
+    ///
+    /// # Safety
+    /// As `block`, with AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn avx2<const V: usize>(&self, dst: *mut f32, store: Store) {
+        use std::arch::x86_64::*;
+        const { assert!(AVX2.lanes == 8) };
+        let mut acc = [[_mm256_setzero_ps(); V]; AVX2.co];
+        for (a, &b) in acc.iter_mut().zip(self.bias) {
+            *a = [_mm256_set1_ps(b); V];
+        }
+        let base = self.xq.as_ptr().add(self.start);
+        for (&off, wt) in self.taps.iter().zip(self.weights.chunks_exact(AVX2.co)) {
+            let p = base.add(off);
+            let mut xs = [_mm256_setzero_ps(); V];
+            for (v, xv) in xs.iter_mut().enumerate() {
+                *xv = _mm256_loadu_ps(p.add(v * 8));
+            }
+            for (a, &wv) in acc.iter_mut().zip(wt) {
+                let wv = _mm256_set1_ps(wv);
+                for (a, &xv) in a.iter_mut().zip(&xs) {
+                    *a = _mm256_fmadd_ps(xv, wv, *a);
+                }
+            }
+        }
+        for (c, a) in acc.iter().enumerate().take(store.channels) {
+            for (v, &av) in a.iter().enumerate() {
+                let p = dst.add(c * store.plane + v * 8);
+                let left = store.pixels.saturating_sub(v * 8);
+                if left >= 8 {
+                    _mm256_storeu_ps(p, av);
+                } else if left > 0 {
+                    // Lanes below `left` have their sign bit set: only those are stored.
+                    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                    let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(left as i32), lane);
+                    _mm256_maskstore_ps(p, mask, av);
+                }
+            }
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ops::conv::{conv2d_geometry, conv_forward, Conv2dParams};
+    use crate::ops::conv::kernels::forward_im2col;
+    use crate::ops::conv::{conv2d_geometry, Conv2dParams};
     use proptest::prelude::*;
 
     /// One-group geometries with every stride, dilation and padding the kernel must handle,
-    /// channel counts that are not multiples of its block and rows that end mid-vector.
+    /// channel counts that are not multiples of its blocks and rows that end mid-vector.
     fn geometry() -> impl Strategy<Value = ConvGeometry> {
         (
             (1usize..3, 1usize..12, 1usize..20),
@@ -296,15 +459,38 @@ mod tests {
             .prop_filter_map(
                 "kernel larger than the padded input",
                 |((batch, c_in, c_out), (kh, kw, ph, pw), (dh, dw, sh, sw), (h, wd))| {
-                    let p = Conv2dParams {
-                        stride: (sh, sw),
-                        padding: (ph, pw),
-                        dilation: (dh, dw),
-                        ..Conv2dParams::default() // one group
-                    };
-                    conv2d_geometry(&[batch, c_in, h, wd], &[c_out, c_in, kh, kw], p).ok()
+                    conv(
+                        batch,
+                        c_in,
+                        c_out,
+                        (kh, kw),
+                        (h, wd),
+                        (sh, sw),
+                        (ph, pw),
+                        (dh, dw),
+                    )
                 },
             )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn conv(
+        batch: usize,
+        c_in: usize,
+        c_out: usize,
+        (kh, kw): (usize, usize),
+        (h, wd): (usize, usize),
+        stride: (usize, usize),
+        padding: (usize, usize),
+        dilation: (usize, usize),
+    ) -> Option<ConvGeometry> {
+        let p = Conv2dParams {
+            stride,
+            padding,
+            dilation,
+            ..Conv2dParams::default() // one group
+        };
+        conv2d_geometry(&[batch, c_in, h, wd], &[c_out, c_in, kh, kw], p).ok()
     }
 
     fn values(len: usize, seed: u64) -> Vec<f32> {
@@ -313,24 +499,124 @@ mod tests {
             .to_vec()
     }
 
+    /// The largest difference between the block of `isa` and im2col + GEMM in f64 on the same
+    /// (f32) values, or `None` if the CPU lacks `isa`.
+    fn max_error(isa: Isa, g: &ConvGeometry, seed: u64, with_bias: bool) -> Option<f64> {
+        if !isa.on_cpu() {
+            return None;
+        }
+        let (x, w, b) = (
+            values(g.x_len(), seed),
+            values(g.w_len(), seed + 1),
+            values(g.c_out, seed + 2),
+        );
+        let got = forward_f32(&x, &w, with_bias.then_some(&b[..]), g, isa);
+        let wide = |v: &[f32]| v.iter().map(|&v| f64::from(v)).collect::<Vec<f64>>();
+        let (xd, wd, bd) = (wide(&x), wide(&w), wide(&b));
+        let expected = forward_im2col(&xd, &wd, with_bias.then_some(&bd[..]), g);
+        assert_eq!(got.len(), expected.len(), "{g:?}");
+        let err = got
+            .iter()
+            .zip(&expected)
+            .map(|(a, b)| (f64::from(*a) - b).abs());
+        Some(err.fold(0.0, f64::max))
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
+        // Each block is called directly, so a run capped to AVX2 still tests the AVX-512 one
+        // (where the CPU has it; on a CPU without, there is nothing to run).
         #[test]
-        fn the_direct_kernel_equals_the_f64_gemm_path(g in geometry(), seed in 0u64..1000, with_bias: bool) {
-            if !available() {
-                // No AVX-512 on this CPU: the kernel never runs, conv_forward uses im2col + GEMM.
-                return Ok(());
+        fn the_avx512_block_equals_im2col_gemm(g in geometry(), seed in 0u64..1000, with_bias: bool) {
+            if let Some(err) = max_error(Isa::Avx512, &g, seed, with_bias) {
+                prop_assert!(err < 1e-4, "max error {} for {:?}", err, g);
             }
-            let (x, w, b) = (values(g.x_len(), seed), values(g.w_len(), seed + 1), values(g.c_out, seed + 2));
-            let bias = with_bias.then_some(&b[..]);
-            let got = forward_f32(&x, &w, bias, &g);
-            let wide = |v: &[f32]| v.iter().map(|&v| f64::from(v)).collect::<Vec<f64>>();
-            let (xd, wd, bd) = (wide(&x), wide(&w), wide(&b));
-            let expected = conv_forward(&xd, &wd, with_bias.then_some(&bd[..]), &g);
-            prop_assert_eq!(got.len(), expected.len());
-            let err = got.iter().zip(&expected).map(|(a, b)| (f64::from(*a) - b).abs()).fold(0.0, f64::max);
-            prop_assert!(err < 1e-4, "max error {} for {:?}", err, g);
+        }
+
+        #[test]
+        fn the_avx2_block_equals_im2col_gemm(g in geometry(), seed in 0u64..1000, with_bias: bool) {
+            if let Some(err) = max_error(Isa::Avx2, &g, seed, with_bias) {
+                prop_assert!(err < 1e-4, "max error {} for {:?}", err, g);
+            }
+        }
+    }
+
+    /// Every tail of both blocks, chosen rather than drawn: output widths on both sides of
+    /// 8, 16, 24 and 48 pixels, channel counts that fill 1 to 3 blocks partly, with strides
+    /// 1 and 2, padding and dilation.
+    #[test]
+    fn both_blocks_handle_ragged_tails_strides_padding_and_dilation() {
+        let mut checked = 0;
+        for isa in [Isa::Avx512, Isa::Avx2] {
+            for c_out in [1, 3, 5, 9, 13] {
+                for wd in [1, 7, 8, 9, 15, 17, 23, 25, 47, 49] {
+                    // (stride, padding, dilation): same size, strided, dilated, unpadded.
+                    for (s, p, d) in [(1, 1, 1), (2, 1, 1), (1, 2, 2), (2, 0, 1)] {
+                        let Some(g) = conv(2, 3, c_out, (3, 3), (5, wd), (s, s), (p, p), (d, d))
+                        else {
+                            continue;
+                        };
+                        if let Some(err) = max_error(isa, &g, c_out as u64 * 100 + wd as u64, true)
+                        {
+                            assert!(err < 1e-4, "{isa:?}: max error {err} for {g:?}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        // The AVX2 block runs on any x86-64-v3 CPU: the loop must have tested it.
+        if Isa::Avx2.on_cpu() {
+            assert!(checked >= 150, "only {checked} cases ran");
+        }
+    }
+
+    #[test]
+    fn row_blocks_cover_the_row_once() {
+        for shape in [AVX512, AVX2] {
+            for vectors in 1..40 {
+                let blocks = shape.row_blocks(vectors);
+                let mut next = 0;
+                for &(v0, v) in &blocks {
+                    assert_eq!(v0, next, "{shape:?} {vectors}: {blocks:?}");
+                    assert!(
+                        (1..=shape.xv).contains(&v),
+                        "{shape:?} {vectors}: {blocks:?}"
+                    );
+                    next += v;
+                }
+                assert_eq!(next, vectors, "{shape:?}: {blocks:?}");
+                let single = blocks.len() > 1 && blocks.last().unwrap().1 == 1;
+                assert!(
+                    !(shape.no_single && single),
+                    "{shape:?} {vectors}: {blocks:?}"
+                );
+            }
+        }
+        assert_eq!(AVX2.row_blocks(10), [(0, 3), (3, 3), (6, 2), (8, 2)]);
+        assert_eq!(AVX512.row_blocks(4), [(0, 3), (3, 1)]);
+    }
+
+    #[test]
+    fn conv_forward_picks_the_block_the_cap_allows() {
+        let shallow = conv(1, 4, 8, (5, 5), (9, 20), (1, 1), (2, 2), (1, 1)).unwrap();
+        let deep = conv(1, 64, 8, (3, 3), (9, 20), (1, 1), (1, 1), (1, 1)).unwrap();
+        let grouped = ConvGeometry {
+            groups: 2,
+            ..shallow
+        };
+        assert_eq!(pick(&grouped), None);
+        for g in [shallow, deep] {
+            let picked = pick(&g);
+            assert_eq!(picked == Some(Isa::Avx512), isa::has_avx512(), "{g:?}");
+            if isa::cap() == isa::IsaCap::Avx2 {
+                assert_ne!(picked, Some(Isa::Avx512));
+            }
+        }
+        if !isa::has_avx512() && Isa::Avx2.on_cpu() {
+            assert_eq!(pick(&shallow), Some(Isa::Avx2));
+            assert_eq!(pick(&deep), None);
         }
     }
 }

@@ -97,6 +97,17 @@ pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeom
     if let Some(y) = direct::try_forward(x, w, bias, g) {
         return y;
     }
+    forward_im2col(x, w, bias, g)
+}
+
+/// `conv_forward` by im2col + GEMM, whatever the shape and the CPU (the direct kernel's tests
+/// compare with it).
+pub(super) fn forward_im2col<T: Float>(
+    x: &[T],
+    w: &[T],
+    bias: Option<&[T]>,
+    g: &ConvGeometry,
+) -> Vec<T> {
     forward_tasks(x, w, bias, None, g).0
 }
 
