@@ -35,7 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             };
             let split = Source::open(&cfg, &cfg.train_split, true)?;
             let b = Batch::stack(&[split.load_sample(0, false, 0)?])?;
-            (b.rgbd.to_f64(), b.normals.to_f64(), b.footprint.to_f64())
+            (b.rgbd.to_f64(), b.normals.to_f64(), b.ce_target.to_f64())
         }
         None => {
             let foot =

@@ -1,6 +1,7 @@
 //! How much a generated ORFD split rewards a fixed horizon mask: the share of below-horizon
 //! ground truth that is non-traversable, the IoU of the row-only oracle fitted on the split
-//! itself, the share of footprint pixels on traversable ground, and the classes seen.
+//! itself, the share of frames that look up a crest (more than half sky), the share of footprint
+//! pixels on traversable ground, and the classes seen.
 //!
 //! Run: `cargo run --release --example world_stats -- <orfd root> <split>`
 //!
@@ -57,6 +58,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut truths: Vec<Mask> = Vec::new();
     let (mut share_sum, mut share_frames) = (0.0, 0usize);
     let (mut foot, mut foot_ok) = (0usize, 0usize);
+    // Frames that look up a crest: more than half of the ground truth is sky or void.
+    let (mut sky_sum, mut crest_frames) = (0.0, 0usize);
     let mut classes: BTreeMap<u8, usize> = BTreeMap::new();
     let mut wrong_foot: BTreeMap<u8, usize> = BTreeMap::new();
     for (i, frame) in ds.frames().iter().enumerate() {
@@ -64,6 +67,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             continue;
         };
         let raw = read_gray(gt_path)?;
+        let sky =
+            raw.data.iter().filter(|&&v| v == UNREACHABLE).count() as f64 / raw.data.len() as f64;
+        sky_sum += sky;
+        crest_frames += usize::from(sky > 0.5);
         let below = below_horizon(&ds.calibration(i)?, truth.height, truth.width);
         let class_file = class_path(&root, &args[2], &frame.timestamp);
         let class_image = Some(class_file)
@@ -109,6 +116,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "row-only oracle IoU {:.3} (precision {:.3}, recall {:.3})",
         oracle.iou, oracle.precision, oracle.recall
+    );
+    println!(
+        "frames more than half sky {:.3} (mean sky share {:.3})",
+        crest_frames as f64 / truths.len().max(1) as f64,
+        sky_sum / truths.len().max(1) as f64
     );
     println!(
         "footprint pixels on traversable ground {:.3} of {foot}",

@@ -4,6 +4,7 @@ pub mod cli;
 pub mod data;
 pub mod error;
 pub mod eval;
+pub mod experiments;
 pub mod formats;
 pub mod loss;
 pub mod model;

@@ -95,9 +95,13 @@ fn costmap_plan_and_benchmark_run_from_the_command_line_and_repeat_exactly() {
         "{report}"
     );
 
-    // One plan along the driven route, on the map just built.
+    // One plan along the driven route, on the map just built, from a pose whose ground the
+    // frames before it have seen (unseen ground is planned as blocked).
     let truth = WorldTruth::read(&root.join("world/testing"), "warthog").unwrap();
-    let (a, b) = (truth.route[8], truth.route[truth.route.len() - 1]);
+    let (a, b) = (
+        truth.route[truth.route.len() / 3],
+        truth.route[truth.route.len() - 1],
+    );
     let plan_dir = base.join("plan");
     ftfoot(&[
         "plan",

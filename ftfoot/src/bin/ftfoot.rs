@@ -1,5 +1,5 @@
 //! The `ftfoot` command line: `generate` (procedural world data), `contact-sheet` (a PNG of a
-//! few generated frames for people to look at), `train`, `eval`, `predict`, and planning: `costmap`, `plan`, `benchmark-planning`.
+//! few generated frames for people to look at), `train`, `eval`, `predict`, `experiment`, and planning: `costmap`, `plan`, `benchmark-planning`.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use ftfoot::world::{
@@ -44,6 +44,9 @@ enum Command {
     Plan(ftfoot::cli::plan::PlanArgs),
     /// The planning table: maps of every method per route, plans, simulated trials.
     BenchmarkPlanning(ftfoot::cli::benchmark::BenchmarkArgs),
+    /// An experiment of experiments/ (worlds, every variant and seed trained and scored,
+    /// tables, claims, figures); resumable.
+    Experiment(ftfoot::cli::experiment::ExperimentArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -148,7 +151,7 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
             LightingArg::Dusk => Lighting::Dusk,
             LightingArg::Dark => Lighting::Dark,
         },
-        ..base.clone()
+        ..base
     };
     cfg.world.size_m = a.size;
     cfg.split = a.split.clone();
@@ -160,11 +163,7 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
         a.width.unwrap_or(preset.width),
         a.height.unwrap_or(preset.height),
     );
-    cfg.rig.camera = CameraConfig {
-        mount_height: base.rig.camera.mount_height,
-        ..preset.resized(w, h)
-    };
-    cfg
+    cfg.with_camera(preset, w, h)
 }
 
 fn run_generate(a: &GenerateArgs) -> ftfoot::Result<()> {
@@ -210,6 +209,7 @@ fn run(cli: &Cli) -> ExitCode {
         Command::Train(a) => ftfoot::cli::run_train(a),
         Command::Eval(a) => ftfoot::cli::run_eval(a),
         Command::Predict(a) => ftfoot::cli::run_predict(a),
+        Command::Experiment(a) => ftfoot::cli::experiment::run_experiment_command(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

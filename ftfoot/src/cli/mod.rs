@@ -1,10 +1,11 @@
-//! The learning subcommands of the `ftfoot` binary (train, eval, predict): their arguments and
+//! The learning subcommands of the `ftfoot` binary (train, eval, predict, experiment): their arguments and
 //! what they run. Every path and seed can be set; a TOML config gives the rest, with the
 //! reference's defaults for whatever it leaves out.
 
 use std::path::PathBuf;
 
 pub mod benchmark;
+pub mod experiment;
 pub mod plan;
 pub mod planning;
 
@@ -311,12 +312,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
     };
     write("scores.json", &pretty)?;
     write("sweep.csv", &report.sweep.to_csv())?;
-    let swept: Vec<(f64, f64)> = report
-        .sweep
-        .rows()
-        .filter(|(_, c, _)| c.true_pos + c.false_pos > 0)
-        .map(|(_, _, s)| (s.recall, s.precision))
-        .collect();
+    let swept = report.sweep.pr_points();
     let at = |s: &FreespaceScores| (s.recall, s.precision);
     let operating = match a.scoring {
         Scoring::Threshold => format!("model at P > {}", a.threshold),

@@ -16,7 +16,6 @@ use crate::planning::figure::{cost_map_figure, MapLayer};
 use crate::planning::map_files::write_map;
 use crate::planning::views::{Method, WorldFrames};
 use crate::planning::world_truth::WorldTruth;
-use crate::train::checkpointing::load_trained;
 use crate::world::PlatformKind;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -93,28 +92,12 @@ pub fn method_for(
         MethodArg::Model => {
             let path = checkpoint
                 .ok_or_else(|| Error::Config("--method model needs --checkpoint".into()))?;
-            let (model, cfg) = load_trained(path)?;
-            let name = format!("{:?}", cfg.model.variant).to_uppercase();
-            let method = Method::Model {
-                name,
-                model: Box::new(model),
-                frame_statistics: cfg.frame_statistics,
-            };
-            (method, Some(cfg.data))
+            let (method, data) = Method::from_checkpoint(path, None)?;
+            (method, Some(data))
         }
-        MethodArg::Geometry => (
-            Method::Geometry {
-                max_slope_deg: platform.platform().max_slope_deg as f64,
-            },
-            None,
-        ),
+        MethodArg::Geometry => (Method::geometry(platform), None),
         MethodArg::Footprint => (Method::Footprint, None),
-        MethodArg::Truth => (
-            Method::Truth {
-                platform: platform.name().into(),
-            },
-            None,
-        ),
+        MethodArg::Truth => (Method::truth(platform), None),
     })
 }
 

@@ -46,4 +46,4 @@ pub use preprocess::normals::{
 };
 pub use preprocess::resize::Filter;
 pub use sample::{build_sample, Sample, SampleConfig};
-pub use source::{DataConfig, DatasetLayout, FootprintHeights, Source};
+pub use source::{DataConfig, DatasetLayout, FootprintHeights, Source, Supervision};

@@ -34,6 +34,23 @@ pub enum FootprintHeights {
     Poses,
 }
 
+/// What the footprint cross-entropy L_ce is trained against.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Supervision {
+    /// The footprint mask (the method: self-supervised from the path driven).
+    #[default]
+    Footprint,
+    /// The split's freespace ground truth (ORFD layout only): the supervised upper bound.
+    /// Traversable (255) is the positive class; everything else, non-traversable (0) and sky
+    /// or void (128), is negative, as the evaluation scores them: the headline IoU counts
+    /// traversable predictions on the sky as false positives, so an upper bound that ignored
+    /// the sky would be trained on a different task than the one it is scored on. L_ce keeps
+    /// its form (mean over positives + 0.1 x mean over negatives) and every other term is
+    /// unchanged, so the target is the only difference from the footprint runs.
+    GroundTruth,
+}
+
 /// Where the data is and how it becomes samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -74,6 +91,8 @@ pub struct DataConfig {
     /// 48 clipped to [0, 1], ORFD metres / 256).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub depth_scale: Option<DepthScale>,
+    /// The target of L_ce in training (validation and model selection are unchanged).
+    pub supervision: Supervision,
 }
 
 impl Default for DataConfig {
@@ -94,6 +113,7 @@ impl Default for DataConfig {
             val_footprint_frames_only: false,
             shuffled_depth: false,
             depth_scale: None,
+            supervision: Supervision::Footprint,
         }
     }
 }

@@ -93,6 +93,8 @@ const COLUMNS: [&str; 4] = [
     "truth: white yes, black no, grey sky",
 ];
 
+const SHORT_COLUMNS: [&str; 4] = ["RGB", "footprint", "P(trav.)", "truth"];
+
 /// The mosaic under a header of column titles, each row's frame name in its first panel.
 fn titled(mosaic: &RgbImage, w: u32, h: u32, names: &[String], path: &Path) -> Result<()> {
     let (fw, fh) = mosaic.dimensions();
@@ -103,7 +105,9 @@ fn titled(mosaic: &RgbImage, w: u32, h: u32, names: &[String], path: &Path) -> R
         }
         let size = (w / 16).clamp(10, 16) as f64;
         let text = TextStyle::from((FAMILY, size)).color(&BLACK);
-        for (k, title) in COLUMNS.iter().enumerate() {
+        // Panels too narrow for the full titles (small test sizes) get the short ones.
+        let titles = if w >= 200 { COLUMNS } else { SHORT_COLUMNS };
+        for (k, title) in titles.iter().enumerate() {
             root.draw_text(title, &text, ((k as u32 * (w + GAP) + 4) as i32, 6))?;
         }
         let label = TextStyle::from((FAMILY, size)).color(&WHITE);

@@ -125,6 +125,47 @@ impl ThresholdSweep {
             .map(|(t, c)| (*t, *c, c.scores()))
     }
 
+    /// (recall, precision) at every threshold at which something is called traversable (at
+    /// the others precision is undefined): the sweep's precision-recall curve.
+    pub fn pr_points(&self) -> Vec<(f64, f64)> {
+        self.rows()
+            .filter(|(_, c, _)| c.true_pos + c.false_pos > 0)
+            .map(|(_, _, s)| (s.recall, s.precision))
+            .collect()
+    }
+
+    /// Reads back what [`ThresholdSweep::to_csv`] wrote (the counts; the scores follow from
+    /// them); the error says which line is wrong.
+    pub fn from_csv(text: &str) -> Result<Self, String> {
+        let mut sweep = ThresholdSweep {
+            thresholds: Vec::new(),
+            confusions: Vec::new(),
+        };
+        for (k, line) in text.lines().enumerate().skip(1) {
+            let cells: Vec<&str> = line.split(',').collect();
+            let bad = || {
+                format!(
+                    "line {}: expected threshold,tp,fp,tn,fn,...: {line:?}",
+                    k + 1
+                )
+            };
+            if cells.len() < 5 {
+                return Err(bad());
+            }
+            let count = |i: usize| cells[i].parse::<u64>().map_err(|_| bad());
+            sweep
+                .thresholds
+                .push(cells[0].parse::<f64>().map_err(|_| bad())?);
+            sweep.confusions.push(Confusion {
+                true_pos: count(1)?,
+                false_pos: count(2)?,
+                true_neg: count(3)?,
+                false_neg: count(4)?,
+            });
+        }
+        Ok(sweep)
+    }
+
     /// The sweep as CSV: threshold, counts and scores.
     pub fn to_csv(&self) -> String {
         let mut s = String::from("threshold,tp,fp,tn,fn,accuracy,precision,recall,f_score,iou\n");
@@ -149,6 +190,19 @@ impl ThresholdSweep {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sweep_reads_back_from_its_csv() {
+        let mut sweep = ThresholdSweep::new(4);
+        sweep.add(&[true, false, true, false], &[0.9, 0.6, 0.3, 0.1]);
+        let back = ThresholdSweep::from_csv(&sweep.to_csv()).unwrap();
+        assert_eq!(back.to_csv(), sweep.to_csv());
+        // At threshold 1 nothing is called traversable: no point there.
+        assert_eq!(back.pr_points().len(), 4);
+        assert_eq!(back.pr_points()[2], (0.5, 0.5));
+        let e = ThresholdSweep::from_csv("header\n0.5,1,x,3,4\n").unwrap_err();
+        assert!(e.starts_with("line 2:"), "{e}");
+    }
 
     #[test]
     fn a_region_leaves_the_other_pixels_out() {

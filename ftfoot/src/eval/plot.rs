@@ -20,10 +20,13 @@ pub struct Marker<'a> {
     pub point: (f64, f64),
 }
 
-const CURVE_COLOURS: [RGBColor; 3] = [
+const CURVE_COLOURS: [RGBColor; 6] = [
     RGBColor(200, 30, 30),
     RGBColor(31, 119, 180),
     RGBColor(44, 160, 44),
+    RGBColor(188, 189, 34),
+    RGBColor(127, 127, 127),
+    RGBColor(31, 31, 120),
 ];
 const MARKER_COLOURS: [RGBColor; 6] = [
     RGBColor(0, 0, 0),

@@ -52,6 +52,11 @@ pub struct ModelConfig {
     pub torch_batch_norm: bool,
     /// Seed of the initialisation and of the dropout masks.
     pub seed: u64,
+    /// The footprint supervision module's random walk; off (an ablation), its `gamma` is held
+    /// at its initial 0, so the module is the identity: the walk is not computed, and the
+    /// module's parameters are left out of the optimizer (no update, no weight decay) and
+    /// saved as initialised.
+    pub random_walk: bool,
 }
 
 impl Default for ModelConfig {
@@ -63,11 +68,18 @@ impl Default for ModelConfig {
             projection_free_walk: false,
             torch_batch_norm: false,
             seed: 1,
+            random_walk: true,
         }
     }
 }
 
 impl ModelConfig {
+    /// Whether the parameter `name` (a state_dict name of the model) is held at its initial
+    /// value: with the random walk off, the walk's `gamma` and projections.
+    pub fn is_frozen(&self, name: &str) -> bool {
+        !self.random_walk && name.starts_with("random_walk.")
+    }
+
     pub fn batch_norm(&self) -> BnConfig {
         if self.torch_batch_norm {
             BnConfig::torch()

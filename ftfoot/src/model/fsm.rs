@@ -10,6 +10,8 @@ use layers::{child, BnConfig, Dropout2d, Entry, Forward, Init, Module};
 
 pub struct Fsm<T: Float> {
     random_walk: RandomWalk<T>,
+    /// Off: the walk's `gamma` stays 0, so `feat = R0` and the walk is skipped.
+    walk: bool,
     layer5_1: BasicBlock<T>,
     dropout: Dropout2d,
     classifier: Conv2d<T>,
@@ -19,6 +21,7 @@ impl<T: Float> Fsm<T> {
     pub fn new(
         channels: usize,
         projection_free: bool,
+        walk: bool,
         dropout: f64,
         seed: u64,
         bn: BnConfig,
@@ -26,6 +29,7 @@ impl<T: Float> Fsm<T> {
     ) -> layers::Result<Self> {
         Ok(Fsm {
             random_walk: RandomWalk::new(channels, !projection_free, init)?,
+            walk,
             layer5_1: BasicBlock::new(channels, channels, 1, false, bn, init)?,
             dropout: Dropout2d::new(dropout, seed)?,
             classifier: Conv2d::square(channels, 2, 1, 1, 0, true, init)?,
@@ -34,7 +38,11 @@ impl<T: Float> Fsm<T> {
 
     /// Returns (feat, trav): the random-walk output and the two logits.
     pub fn forward(&self, tape: &Tape<T>, x: &Tensor<T>) -> layers::Result<(Tensor<T>, Tensor<T>)> {
-        let feat = self.random_walk.forward(tape, x)?;
+        // gamma O + R0 with gamma held at 0 is R0 exactly.
+        let feat = match self.walk {
+            true => self.random_walk.forward(tape, x)?,
+            false => x.clone(),
+        };
         let y = self.layer5_1.forward(tape, &feat)?;
         let y = self.dropout.forward(tape, &y)?;
         let trav = self.classifier.forward(tape, &y)?;

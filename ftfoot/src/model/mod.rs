@@ -61,6 +61,7 @@ impl<T: Float> FtFoot<T> {
         let fsm = Fsm::new(
             16 * bc,
             config.projection_free_walk,
+            config.random_walk,
             config.dropout,
             config.seed ^ 0xd20f,
             bn,

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::PlanningError;
 use super::grid::{CostGrid, GridFrame};
+use super::polyline::bounding_box;
 use crate::formats::{Calibration, DepthImage};
 
 /// How frames become a global cost map.
@@ -71,16 +72,7 @@ impl AccumulateConfig {
 
     /// The grid spanning `positions` (world x, y) with the margin on every side.
     pub fn grid_around(&self, positions: &[[f64; 2]]) -> GridFrame {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in positions {
-            for a in 0..2 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-        if positions.is_empty() {
-            (lo, hi) = ([0.0; 2], [0.0; 2]);
-        }
+        let (lo, hi) = bounding_box(positions).unwrap_or(([0.0; 2], [0.0; 2]));
         let snap = |v: f64| (v / self.cell_m).floor() * self.cell_m;
         let origin = [snap(lo[0] - self.margin_m), snap(lo[1] - self.margin_m)];
         let count =

@@ -1,6 +1,6 @@
-//! The paper's planning table on the procedural world: a split's drive cut into routes; per
-//! route, every method's global cost map from that route's frames; paths planned on each map
-//! from a pose early in the route to its last pose; every path driven many times by the
+//! The paper's planning table on the procedural world: every method's global cost map from
+//! all of a split's frames; the split's drive cut into routes; per route, paths planned on
+//! each map from a pose early in the route to its last pose; every path driven many times by the
 //! platform's simulated vehicle on the world's truth. Per method and route: success rate
 //! (SR), cross-track error (CTE), Hausdorff distance to the driven route (HD) and runtimes.
 //!
@@ -17,7 +17,7 @@ use super::accumulate::AccumulateConfig;
 use super::costmap::build_maps;
 use super::grid::CostGrid;
 use super::planners::{plan, Plan, PlannerConfig, PlannerKind};
-use super::polyline::hausdorff;
+use super::polyline::{bounding_box, hausdorff, longest_forward_run};
 use super::trials::{run_trials, TrialConfig, TrialSummary, Vehicle};
 use super::views::{Method, WorldFrames};
 use super::world_truth::WorldTruth;
@@ -45,11 +45,8 @@ pub struct BenchmarkConfig {
     /// Unknown gaps up to this wide between observed cells are filled before planning
     /// (see [`CostGrid::fill_gaps`]), metres.
     pub fill_gaps_m: f64,
-    /// What an unseen cell costs the planner. 1 (or more) plans it as blocked; below, it is
-    /// crossable at that price. The default, the collision limit itself, lets a plan cross
-    /// ground no frame showed only where no seen way exists: a camera never sees the inside
-    /// of a sharp turn or the ground past a U-turn, and with unseen ground blocked no map of
-    /// this world, the truth's included, connects a route's start to its goal.
+    /// What an unseen cell costs the planner. 1 (or more, the default) plans it as blocked:
+    /// ground no frame showed may hide anything. Below 1 it is crossable at that price.
     pub unknown_cost: f32,
     pub seed: u64,
     pub accumulate: AccumulateConfig,
@@ -66,7 +63,7 @@ impl Default for BenchmarkConfig {
             start_fraction: 0.1,
             clearance_m: 0.0,
             fill_gaps_m: 0.5,
-            unknown_cost: 0.5,
+            unknown_cost: 1.0,
             seed: 0,
             accumulate: AccumulateConfig::default(),
             planner: PlannerConfig {
@@ -164,12 +161,27 @@ impl Route {
                 format!("fewer than two poses in frames {frames:?}"),
             ));
         }
+        // The world's driver turns on the spot at some waypoints and drives back the way it
+        // came; a route is the longest stretch of its window without such a reversal.
+        let points = &points[longest_forward_run(&points)];
+        if points.len() < 2 {
+            return Err(PlanningError::bad_file(
+                &truth.dir.join("driven_path.csv"),
+                format!("no two poses in frames {frames:?} without a reversal between them"),
+            ));
+        }
         let first = ((points.len() as f64 * start_fraction) as usize).min(points.len() - 2);
         Ok(Route {
             index,
             frames,
             driven: points[first..].to_vec(),
         })
+    }
+
+    /// The rectangle around the drive, `margin_m` wider on every side.
+    pub fn bounds(&self, margin_m: f64) -> ([f64; 2], [f64; 2]) {
+        let (lo, hi) = bounding_box(&self.driven).expect("a route has at least two points");
+        (lo.map(|v| v - margin_m), hi.map(|v| v + margin_m))
     }
 
     pub fn start(&self) -> [f64; 2] {
@@ -247,7 +259,7 @@ pub struct RouteResult {
 }
 
 /// The row of the table this result gives.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Row {
     pub method: String,
     pub route: usize,
@@ -358,24 +370,42 @@ pub fn plan_and_drive(
     (driven, failures)
 }
 
-/// The table as Markdown, in the paper's layout: one row per method, SR / CTE / HD per
-/// route, then the runtimes.
-pub fn markdown(rows: &[Row], routes: usize) -> String {
+/// The methods of `rows` in the order they first appear.
+pub fn methods_in_order(rows: &[Row]) -> Vec<&str> {
     let mut methods: Vec<&str> = Vec::new();
     for r in rows {
         if !methods.contains(&r.method.as_str()) {
             methods.push(&r.method);
         }
     }
-    let mut s = String::from("| method |");
-    for k in 0..routes {
-        s.push_str(&format!(" route {} SR | CTE (m) | HD (m) |", k + 1));
+    methods
+}
+
+/// The head of a table in the paper's layout: `first`, SR / CTE / HD per route, then `tail`.
+pub fn table_head(first: &str, routes: usize, tail: &[&str]) -> String {
+    let mut s = format!("| {first} |");
+    for k in 1..=routes {
+        s.push_str(&format!(" route {k} SR | CTE (m) | HD (m) |"));
     }
-    s.push_str(" method ms/frame | map ms/frame | plan s |\n|---|");
-    for _ in 0..routes {
-        s.push_str("---|---|---|");
+    for t in tail {
+        s.push_str(&format!(" {t} |"));
     }
-    s.push_str("---|---|---|\n");
+    s.push_str("\n|---|");
+    s.push_str(&"---|---|---|".repeat(routes));
+    s.push_str(&"---|".repeat(tail.len()));
+    s.push('\n');
+    s
+}
+
+/// The table as Markdown, in the paper's layout: one row per method, SR / CTE / HD per
+/// route, then the runtimes.
+pub fn markdown(rows: &[Row], routes: usize) -> String {
+    let methods = methods_in_order(rows);
+    let mut s = table_head(
+        "method",
+        routes,
+        &["method ms/frame", "map ms/frame", "plan s"],
+    );
     let opt = |v: Option<f64>, digits: usize| v.map_or("-".into(), |v| format!("{v:.digits$}"));
     for m in methods {
         let mine: Vec<&Row> = rows.iter().filter(|r| r.method == m).collect();
@@ -450,21 +480,31 @@ pub fn run(
     cfg.validate()?;
     let vehicle = &Vehicle::from_platform(platform);
     let radius = clearance_radius(platform, cfg.clearance_m);
+    // One global map per method from every frame of the split, as the paper accumulates
+    // its maps over the whole sequence; each route plans on its part of them. A route's own
+    // frames alone never see the ground behind its first pose, nor, past a sharp turn, the
+    // ground the turn hid: later passes of the drive do.
+    let built = build_maps(world, methods, 0..world.len(), &cfg.accumulate, progress)?;
+    let reference = methods
+        .iter()
+        .position(|m| matches!(m, Method::Truth { .. }));
     let mut runs = Vec::new();
     for (index, frames) in cfg.route_windows(world.len()).into_iter().enumerate() {
-        let mut route = Route::new(truth, index, frames.clone(), cfg.start_fraction)?;
-        let built = build_maps(world, methods, frames, &cfg.accumulate, progress)?;
-        let reference = methods
-            .iter()
-            .position(|m| matches!(m, Method::Truth { .. }));
+        let mut route = Route::new(truth, index, frames, cfg.start_fraction)?;
+        let (lo, hi) = route.bounds(cfg.accumulate.margin_m);
         if let Some(b) = reference.and_then(|k| built.get(k)) {
-            let seen = b.map.fill_gaps(cfg.fill_gaps_m).inflate(radius);
+            let seen = b
+                .map
+                .crop(lo, hi)
+                .fill_gaps(cfg.fill_gaps_m)
+                .inflate(radius);
             route.settle(&seen, cfg.planner.collision_cost);
         }
         let mut results = Vec::new();
         let mut maps = Vec::new();
-        for (method, b) in methods.iter().zip(built) {
-            let grid = planning_grid(&b.map, &route, radius, cfg);
+        for (method, b) in methods.iter().zip(&built) {
+            let map = b.map.crop(lo, hi);
+            let grid = planning_grid(&map, &route, radius, cfg);
             let (plans, plan_failures) = plan_and_drive(&grid, &route, truth, vehicle, cfg);
             results.push(RouteResult {
                 method: method.name(),
@@ -473,11 +513,11 @@ pub fn run(
                 plans,
                 plan_failures,
                 trials_per_path: cfg.trials_per_path,
-                seen_fraction: b.map.seen_fraction(),
+                seen_fraction: map.seen_fraction(),
                 map_seconds_per_frame: b.total_seconds_per_frame,
                 method_seconds_per_frame: b.method_seconds_per_frame,
             });
-            maps.push((method.name(), b.map));
+            maps.push((method.name(), map));
         }
         let run = RouteRun {
             route,

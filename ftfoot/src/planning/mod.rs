@@ -11,6 +11,7 @@
 //! - `polyline`: length, cross-track error and Hausdorff distance of ground-plane polylines.
 //! - `trials`: simulated path-following trials (vehicle, pure pursuit, failures).
 //! - `benchmark`: routes, every method's map, plans and trials, and the table.
+//! - `report`: the benchmark's tables, per-plan results and route figures, written.
 //! - `figure`: a cost map with paths over it, axes in metres and a legend.
 //! - `error`: what can go wrong, naming the file or setting.
 
@@ -23,6 +24,7 @@ pub mod grid;
 pub mod map_files;
 pub mod planners;
 pub mod polyline;
+pub mod report;
 pub mod trials;
 pub mod views;
 pub mod world_truth;

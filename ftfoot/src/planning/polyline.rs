@@ -2,6 +2,8 @@
 //! trajectories and paths taken on the polylines themselves (point-to-segment), not on their
 //! vertices. Planners and trials share them.
 
+use std::ops::Range;
+
 /// Step at which [`hausdorff`] densifies the polylines, metres. The sampled directed distance
 /// is at most half a step below the exact one on the polyline (the distance to a polyline is
 /// 1-Lipschitz along the other).
@@ -79,6 +81,46 @@ pub fn densify(path: &[[f64; 2]], step: f64) -> Vec<[f64; 2]> {
     out
 }
 
+/// The smallest axis-aligned rectangle holding `points`, as (lowest, highest) corner;
+/// `None` for no points.
+pub fn bounding_box(points: &[[f64; 2]]) -> Option<([f64; 2], [f64; 2])> {
+    let first = *points.first()?;
+    let (mut lo, mut hi) = (first, first);
+    for p in points {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    Some((lo, hi))
+}
+
+/// The longest stretch of `path` (by length) that never reverses: no segment turns more than
+/// 90 degrees from the one before it (segments of no length are passed over). A drive that
+/// backs out of a dead end, or pivots on the spot to go back the way it came, reverses there;
+/// a vehicle with a turning radius cannot follow that point. Indices into `path`.
+pub fn longest_forward_run(path: &[[f64; 2]]) -> Range<usize> {
+    let mut best = 0..path.len().min(1);
+    let (mut best_len, mut start, mut len) = (0.0, 0, 0.0);
+    let mut heading: Option<[f64; 2]> = None;
+    for k in 1..path.len() {
+        let d = [path[k][0] - path[k - 1][0], path[k][1] - path[k - 1][1]];
+        let step = distance(path[k - 1], path[k]);
+        if step > 1e-9 {
+            if heading.is_some_and(|h| h[0] * d[0] + h[1] * d[1] < 0.0) {
+                // Reverses at k - 1: the next stretch starts there.
+                (start, len) = (k - 1, 0.0);
+            }
+            heading = Some(d);
+        }
+        len += step;
+        if len > best_len {
+            (best, best_len) = (start..k + 1, len);
+        }
+    }
+    best
+}
+
 /// Directed Hausdorff distance from polyline `a` to polyline `b`: how far the point of `a`
 /// farthest from `b` lies from it, metres (`a` densified at [`HAUSDORFF_STEP_M`], exact
 /// point-to-segment distances to `b`). 0 if `a` is empty, infinite if only `b` is.
@@ -98,6 +140,33 @@ pub fn hausdorff(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bounding_box_holds_every_point() {
+        let points = [[1.0, -2.0], [-3.0, 4.0], [0.5, 0.5]];
+        assert_eq!(bounding_box(&points), Some(([-3.0, -2.0], [1.0, 4.0])));
+        assert_eq!(bounding_box(&[]), None);
+    }
+
+    #[test]
+    fn the_longest_forward_run_stops_where_the_path_reverses() {
+        // Out 3 m east, back 5 m west (a reversal at x = 3), then north 1 m.
+        let path = [
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [3.0, 0.0],
+            [3.0, 0.0],
+            [1.0, 0.0],
+            [-2.0, 0.0],
+            [-2.0, 1.0],
+        ];
+        assert_eq!(longest_forward_run(&path), 3..7);
+        // A right-angle turn is not a reversal.
+        let corner = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.5, 2.5]];
+        assert_eq!(longest_forward_run(&corner), 0..4);
+        assert_eq!(longest_forward_run(&[[1.0, 1.0]]), 0..1);
+        assert_eq!(longest_forward_run(&[]), 0..0);
+    }
     use proptest::prelude::*;
 
     fn polyline() -> impl Strategy<Value = Vec<[f64; 2]>> {

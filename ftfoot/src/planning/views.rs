@@ -24,6 +24,7 @@ use crate::formats::image::read_gray;
 use crate::formats::DepthImage;
 use crate::model::FtFoot;
 use crate::world::writers::extras::ExtrasWriter;
+use crate::world::PlatformKind;
 
 /// Where a map's per-frame traversability comes from.
 pub enum Method {
@@ -42,6 +43,45 @@ pub enum Method {
 }
 
 impl Method {
+    /// A trained checkpoint as a method, named `name` (default: its variant, `GFL4`), with
+    /// the data config its frames must be served with.
+    pub fn from_checkpoint(path: &Path, name: Option<&str>) -> Result<(Method, DataConfig)> {
+        let (model, cfg) = crate::train::checkpointing::load_trained(path)?;
+        let name = name.map_or_else(
+            || format!("{:?}", cfg.model.variant).to_uppercase(),
+            str::to_string,
+        );
+        let method = Method::Model {
+            name,
+            model: Box::new(model),
+            frame_statistics: cfg.frame_statistics,
+        };
+        Ok((method, cfg.data))
+    }
+
+    /// Traversable where the LiDAR normals are within `platform`'s slope limit.
+    pub fn geometry(platform: PlatformKind) -> Method {
+        Method::Geometry {
+            max_slope_deg: platform.platform().max_slope_deg as f64,
+        }
+    }
+
+    /// `platform`'s ground truth.
+    pub fn truth(platform: PlatformKind) -> Method {
+        Method::Truth {
+            platform: platform.name().into(),
+        }
+    }
+
+    /// What every benchmark compares a model with: geometry, the footprint mask, the truth.
+    pub fn baselines(platform: PlatformKind) -> Vec<Method> {
+        vec![
+            Method::geometry(platform),
+            Method::Footprint,
+            Method::truth(platform),
+        ]
+    }
+
     /// The name in tables and legends.
     pub fn name(&self) -> String {
         match self {

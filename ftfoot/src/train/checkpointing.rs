@@ -22,6 +22,10 @@ pub struct RunState {
     pub step: u64,
     /// Calls of the head's dropout so far: its masks derive from the count.
     pub dropout_calls: u64,
+    /// Wall time spent training up to this checkpoint, over every resumed part of the run
+    /// (0 in checkpoints written before it was recorded).
+    #[serde(default)]
+    pub seconds: f64,
     /// The best selection metric of the epochs validated when the file was written (an
     /// epoch's own file is written before its validation).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -201,6 +205,14 @@ fn model_difference(saved: &ModelConfig, asked: &ModelConfig) -> Option<String> 
             "a {} model, the config asks for {}",
             saved.variant.name(),
             asked.variant.name()
+        ));
+    }
+    if saved.random_walk != asked.random_walk {
+        let state = |on: bool| if on { "on" } else { "off" };
+        return Some(format!(
+            "a model with the random walk {}, the config asks for it {}",
+            state(saved.random_walk),
+            state(asked.random_walk)
         ));
     }
     if saved.base_channels != asked.base_channels {

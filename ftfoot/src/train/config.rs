@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::{DataConfig, DatasetLayout};
+use crate::data::{DataConfig, DatasetLayout, Supervision};
 use crate::error::{Error, Result};
 use crate::loss::LossWeights;
 use crate::model::{memory, ModelConfig, MIN_SIDE};
@@ -198,6 +198,15 @@ impl TrainConfig {
         if l.ss + l.se + l.ce + l.sn == 0.0 {
             return bad("every loss weight is 0: nothing would be learned".into());
         }
+        if self.data.supervision == Supervision::GroundTruth
+            && self.data.layout == DatasetLayout::Rellis
+        {
+            return bad(
+                "data.supervision = \"ground_truth\" needs freespace ground truth, which \
+                 RELLIS-3D does not have"
+                    .into(),
+            );
+        }
         if self.selection == Some(SelectionMetric::Iou) && self.data.layout == DatasetLayout::Rellis
         {
             return bad(
@@ -216,7 +225,7 @@ impl TrainConfig {
 }
 
 /// Writes every key of `keys` over `base`, descending into tables both have.
-fn overlay(base: &mut toml::Table, keys: toml::Table) {
+pub(crate) fn overlay(base: &mut toml::Table, keys: toml::Table) {
     for (key, value) in keys {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(inner)), toml::Value::Table(value)) => overlay(inner, value),
@@ -227,8 +236,6 @@ fn overlay(base: &mut toml::Table, keys: toml::Table) {
     }
 }
 
-/// "; did you mean `x`?" for serde's "unknown field `y`, expected one of `a`, `b`" (the
-/// nearest by edit distance), else nothing.
 /// Reads any config struct from a TOML file, with the file named and the nearest key
 /// suggested when a key is unknown.
 pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
@@ -240,7 +247,9 @@ pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     })
 }
 
-fn nearest_key_hint(message: &str) -> String {
+/// "; did you mean `x`?" for serde's "unknown field `y`, expected one of `a`, `b`" (the
+/// nearest by edit distance), else nothing.
+pub(crate) fn nearest_key_hint(message: &str) -> String {
     let Some(rest) = message.strip_prefix("unknown field `") else {
         return String::new();
     };

@@ -38,7 +38,7 @@ pub fn maybe_look_up(batch: &Batch, probability: f64, rng: &mut impl Rng) -> Res
     Ok(Some(Batch {
         rgbd: window.resample(&batch.rgbd)?,
         normals: window.resample(&batch.normals)?,
-        footprint: window.resample(&batch.footprint)?,
+        ce_target: window.resample(&batch.ce_target)?,
         names: batch.names.clone(),
     }))
 }
@@ -88,7 +88,7 @@ mod tests {
         Batch {
             rgbd: Tensor::from_vec(plane(1, 4), &[1, 4, h, w]).unwrap(),
             normals: Tensor::from_vec(plane(2, 3), &[1, 3, h, w]).unwrap(),
-            footprint: Tensor::from_vec(plane(3, 1), &[1, h, w]).unwrap(),
+            ce_target: Tensor::from_vec(plane(3, 1), &[1, h, w]).unwrap(),
             names: vec!["f".into()],
         }
     }
@@ -104,7 +104,7 @@ mod tests {
                 continue;
             };
             zooms += 1;
-            for t in [&z.rgbd, &z.normals, &z.footprint] {
+            for t in [&z.rgbd, &z.normals, &z.ce_target] {
                 let row = |v: f32| v as usize % 100_000 / w;
                 let bottom = t.data()[..h * w].iter().map(|&v| row(v)).max().unwrap();
                 assert!(

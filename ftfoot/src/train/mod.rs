@@ -7,6 +7,7 @@
 //!   `selection`: which metric picks the best model; `validation_loss`: the RELLIS-3D
 //!   validation pass.
 //! - `batch`, `selfsup`, `step`: one step's inputs, consistency transform and losses.
+//! - `optimizer`: AdamW's groups, without the parameters the config holds fixed.
 //! - `trainer`: the loop; `log`, `checkpointing`: what it writes.
 
 pub mod batch;
@@ -14,6 +15,7 @@ pub mod checkpointing;
 pub mod config;
 pub mod log;
 pub mod look_up;
+pub mod optimizer;
 pub mod preset;
 pub mod recalibrate;
 pub mod selection;

@@ -110,7 +110,8 @@ pub struct StepInput<'a, T: Float> {
     pub rgbd: &'a Tensor<T>,
     /// (B, 3, H, W), -1 = no ground truth
     pub normals: &'a Tensor<T>,
-    /// (B, H, W) in {0, 1}
+    /// (B, H, W) in {0, 1}: the L_ce target, the footprint (or, with `data.supervision =
+    /// "ground_truth"`, the freespace ground truth; `train::batch`).
     pub footprint: &'a Tensor<T>,
     /// (B, H, W) per-pixel entropy weights (superpixel boundaries), or uniform.
     pub entropy_weight: Option<&'a Tensor<T>>,

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use autograd::Tape;
 use indicatif::{ProgressBar, ProgressStyle};
-use layers::optim::{Optimizer, Rule, Schedule};
+use layers::optim::{Optimizer, Schedule};
 use layers::Module;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -22,6 +22,7 @@ use crate::train::checkpointing::{self, Checkpoints, RunState, SKIPPED_FRAMES_FI
 use crate::train::config::TrainConfig;
 use crate::train::log::{self, JsonlLog};
 use crate::train::look_up::maybe_look_up;
+use crate::train::optimizer::run_optimizer;
 use crate::train::recalibrate::recalibrate_batch_norm;
 use crate::train::selection::SelectionMetric;
 use crate::train::selfsup::Transform;
@@ -94,6 +95,9 @@ struct Trainer<'a> {
     best: Option<f64>,
     epochs_done: usize,
     skipped: Vec<(String, SkippedFrame)>,
+    /// Training time before this part of the run (a resume), and when this part started.
+    prior_seconds: f64,
+    started: Instant,
 }
 
 /// What one optimizer step measured.
@@ -135,18 +139,14 @@ impl<'a> Trainer<'a> {
             )));
         }
         let model = FtFoot::<f32>::new(cfg.model)?;
-        let mut optimizer = Optimizer::no_decay_for_1d(
-            Rule::adamw(),
-            &model,
-            cfg.optim.lr,
-            cfg.optim.weight_decay,
-        )?;
+        let mut optimizer = run_optimizer(&model, cfg)?;
         let last = checkpoints.last();
-        let (mut epochs_done, mut step, mut best) = (0, 0, None);
+        let (mut epochs_done, mut step, mut best, mut prior_seconds) = (0, 0, None, 0.0);
         let mut resume_note = None;
         if cfg.resume {
             let (state, note) = checkpointing::resume(&last, cfg, &model, &mut optimizer)?;
             (epochs_done, step, best) = (state.epoch as usize, state.step, state.best_metric);
+            prior_seconds = state.seconds;
             eprintln!(
                 "resumed from {} at epoch {epochs_done}, step {step}",
                 last.display()
@@ -191,6 +191,8 @@ impl<'a> Trainer<'a> {
             best,
             epochs_done,
             skipped: Vec::new(),
+            prior_seconds,
+            started: Instant::now(),
         };
         let train_skipped = trainer.train_set.skipped_at_open().to_vec();
         trainer.record_skipped(&cfg.data.train_split, &train_skipped)?;
@@ -266,7 +268,7 @@ impl<'a> Trainer<'a> {
             if pending.len() < cfg.batch_size && seen < planned {
                 continue;
             }
-            let batch = Batch::stack(&pending)?;
+            let batch = Batch::stack_for(&pending, cfg.data.supervision)?;
             pending.clear();
             let Stepped {
                 values,
@@ -313,7 +315,7 @@ impl<'a> Trainer<'a> {
         let input = StepInput {
             rgbd: &batch.rgbd,
             normals: &batch.normals,
-            footprint: &batch.footprint,
+            footprint: &batch.ce_target,
             entropy_weight: None,
         };
         let (terms, _) = step_losses(&self.model, &self.tape, &input, transform)?;
@@ -369,6 +371,7 @@ impl<'a> Trainer<'a> {
             epoch: epoch as u64 + 1,
             step: self.step,
             dropout_calls: self.model.dropout().calls(),
+            seconds: self.prior_seconds + self.started.elapsed().as_secs_f64(),
             best_metric: self.best,
             config: self.cfg.clone(),
         };

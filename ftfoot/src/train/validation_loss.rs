@@ -77,7 +77,7 @@ pub fn validation_loss(
         let input = StepInput {
             rgbd: &batch.rgbd,
             normals: &batch.normals,
-            footprint: &batch.footprint,
+            footprint: &batch.ce_target,
             entropy_weight: None,
         };
         let (terms, _) = step_losses(model, &tape, &input, transform)?;

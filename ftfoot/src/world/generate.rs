@@ -5,7 +5,7 @@ use crate::formats::files::{create_dir, write_file};
 use crate::world::driving::drive::{drive, Drive};
 use crate::world::driving::platform::{PlatformKind, ALL_PLATFORMS};
 use crate::world::driving::traversability::Traversability;
-use crate::world::sensors::camera::Rig;
+use crate::world::sensors::camera::{CameraConfig, Rig};
 use crate::world::sensors::conditions::{Conditions, Lighting};
 use crate::world::sensors::lidar::{LidarConfig, LidarPoint};
 use crate::world::sensors::render::{render_frame, FrameRender};
@@ -165,6 +165,16 @@ impl GenerateConfig {
             cfg.rig.camera.mount_height = 1.1;
         }
         cfg
+    }
+
+    /// This config with `preset`'s camera resized to `width x height` (the preset's field of
+    /// view) at this config's mounting height.
+    pub fn with_camera(mut self, preset: CameraConfig, width: u32, height: u32) -> Self {
+        self.rig.camera = CameraConfig {
+            mount_height: self.rig.camera.mount_height,
+            ..preset.resized(width, height)
+        };
+        self
     }
 
     /// A small world that generates in seconds, for tests and quick looks: `size_m` metres

@@ -213,6 +213,18 @@ impl<T: Float> Optimizer<T> {
         lr: f64,
         weight_decay: f64,
     ) -> Result<Self> {
+        Self::no_decay_for_1d_except(rule, module, lr, weight_decay, |_| false)
+    }
+
+    /// [`Optimizer::no_decay_for_1d`] with the parameters whose name `frozen` accepts left
+    /// out: never updated, not even by weight decay.
+    pub fn no_decay_for_1d_except(
+        rule: Rule,
+        module: &dyn Module<T>,
+        lr: f64,
+        weight_decay: f64,
+        frozen: impl Fn(&str) -> bool,
+    ) -> Result<Self> {
         let groups = [
             GroupSettings { lr, weight_decay },
             GroupSettings {
@@ -220,8 +232,8 @@ impl<T: Float> Optimizer<T> {
                 weight_decay: 0.0,
             },
         ];
-        Self::new(rule, module, &groups, |_, p| {
-            Some(if p.shape().len() <= 1 { 1 } else { 0 })
+        Self::new(rule, module, &groups, |name, p| {
+            (!frozen(name)).then_some(if p.shape().len() <= 1 { 1 } else { 0 })
         })
     }
 
