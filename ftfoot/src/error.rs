@@ -10,6 +10,9 @@ pub enum Error {
     Data(#[from] crate::data::DataError),
     #[error(transparent)]
     World(#[from] crate::world::WorldError),
+    /// A dataset file that could not be read or written.
+    #[error(transparent)]
+    Format(#[from] crate::formats::FormatError),
     #[error(transparent)]
     Planning(#[from] crate::planning::PlanningError),
     #[error(transparent)]

@@ -188,6 +188,116 @@ benchmark = {{ routes = 1 }}
 }
 
 #[test]
+fn a_testing_world_is_scored_against_another_platforms_truth_on_the_same_frames() {
+    let s = scratch("truth");
+    let spec = write(
+        &s.0,
+        "platforms.toml",
+        &format!(
+            r#"
+name = "platforms"
+seeds = [0]
+baselines = ["row_oracle"]
+claims = [["GFL4 @ own truth", ">=", "GFL4 @ ATV truth"]]
+[[variant]]
+name = "GFL4"
+[[test]]
+name = "own truth"
+[[test]]
+name = "ATV truth"
+truth = "atv"
+[[test]]
+name = "where they differ"
+disagreeing_with = "small"
+{QUICK}"#
+        ),
+    );
+    let out = s.0.join("out");
+    let report = run_experiment(&spec, true, &out).unwrap();
+    assert!(report.failures.is_empty(), "{:?}", report.failures);
+    let worlds = out.join("quick/worlds");
+    let root = |suffix: &str| {
+        std::fs::read_dir(&worlds)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| {
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                name.starts_with("warthog-") && name.ends_with(suffix)
+            })
+            .unwrap_or_else(|| panic!("no world ending {suffix:?} in {}", worlds.display()))
+    };
+    let base = root("-small-lidar");
+    let truth_dir = base.join("world/testing/traversability");
+    let gt = |world: &Path, stem: &str| {
+        let path = world.join(format!(
+            "Final_Dataset/testing/gt_image/{stem}_fillcolor.png"
+        ));
+        image::open(path).unwrap().to_luma8().into_raw()
+    };
+    let own = |platform: &str, stem: &str| {
+        let path = truth_dir.join(platform).join(format!("{stem}.png"));
+        image::open(path).unwrap().to_luma8().into_raw()
+    };
+    let stems: Vec<String> = std::fs::read_dir(base.join("Final_Dataset/testing/image_data"))
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            p.file_stem().unwrap().to_string_lossy().into_owned()
+        })
+        .collect();
+    assert!(!stems.is_empty());
+    let (atv, differ) = (
+        root("-atv-truth"),
+        root("-warthog-truth-where-small-differs"),
+    );
+    let (mut disagreeing, mut atv_differs) = (0, false);
+    for stem in &stems {
+        atv_differs |= own("atv", stem) != own("warthog", stem);
+        // The same frames: the images are the base world's, the truth is the ATV's.
+        let image = |w: &Path| {
+            std::fs::read(w.join(format!("Final_Dataset/testing/image_data/{stem}.png"))).unwrap()
+        };
+        assert_eq!(image(&atv), image(&base));
+        assert_eq!(gt(&atv, stem), own("atv", stem));
+        assert_eq!(gt(&base, stem), own("warthog", stem));
+        // Where the Warthog and the small UGV agree, the pixel is left out (128).
+        let (w, small) = (own("warthog", stem), own("small", stem));
+        for ((g, a), b) in gt(&differ, stem).iter().zip(&w).zip(&small) {
+            match a == b {
+                true => assert_eq!(*g, 128),
+                false => {
+                    assert_eq!(g, a);
+                    disagreeing += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        disagreeing > 0,
+        "the platforms never disagree on these frames"
+    );
+    assert!(
+        atv_differs,
+        "the ATV's truth is the Warthog's: the relabelling is not seen"
+    );
+    let md = std::fs::read_to_string(out.join("quick/platforms/results.md")).unwrap();
+    for needle in [
+        "### Testing world: ATV truth",
+        "scored only where the warthog and small ground truths differ",
+        "| prediction sd |",
+        "### IoU per testing world",
+    ] {
+        assert!(md.contains(needle), "{needle:?} missing from\n{md}");
+    }
+    assert_eq!(report.claims.len(), 1, "{:?}", report.claims);
+    let claim = &report.claims[0];
+    assert!(
+        claim.starts_with("GFL4 @ own truth >= GFL4 @ ATV truth: ") && !claim.contains("missing"),
+        "{claim}"
+    );
+}
+
+#[test]
 fn bad_experiment_files_are_refused_naming_the_file() {
     let s = scratch("bad");
     let typo = write(
@@ -207,6 +317,13 @@ fn bad_experiment_files_are_refused_naming_the_file() {
     );
     let e = ExperimentSpec::read(&claim).unwrap_err().to_string();
     assert!(e.contains("\"GUIDE4\", which is not a row"), "{e}");
+    let across = write(
+        &s.0,
+        "across.toml",
+        "name = \"x\"\nseeds = [0]\nclaims = [[\"GFL4 @ day\", \">=\", \"GFL4 @ fog\"]]\n[[variant]]\nname = \"GFL4\"\n",
+    );
+    let e = ExperimentSpec::read(&across).unwrap_err().to_string();
+    assert!(e.contains("\"GFL4 @ fog\", which is not a row"), "{e}");
     let key = write(
         &s.0,
         "key.toml",

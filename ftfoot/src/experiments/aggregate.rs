@@ -50,6 +50,9 @@ impl Spread {
 pub struct RowSummary {
     pub name: String,
     pub metrics: [Spread; 5],
+    /// The spread of the model's prediction across frames (`RunScores::prediction_std`) over
+    /// seeds; none for a baseline.
+    pub prediction_std: Spread,
 }
 
 impl RowSummary {
@@ -62,6 +65,15 @@ impl RowSummary {
         RowSummary {
             name: name.to_string(),
             metrics,
+            prediction_std: Spread::of(&[]),
+        }
+    }
+
+    /// The row with the prediction's spread across frames of each seed.
+    pub fn with_prediction_std(self, per_seed: &[f64]) -> RowSummary {
+        RowSummary {
+            prediction_std: Spread::of(per_seed),
+            ..self
         }
     }
 
@@ -70,9 +82,41 @@ impl RowSummary {
     }
 }
 
+/// A claim side that names a row of one testing world: `row @ test`.
+pub fn split_side(side: &str) -> Option<(&str, &str)> {
+    side.split_once('@').map(|(r, t)| (r.trim(), t.trim()))
+}
+
+/// Whether a claim compares rows of different testing worlds (`row @ test` on a side).
+pub fn across_tests(claim: &[String; 3]) -> bool {
+    split_side(&claim[0]).is_some() || split_side(&claim[2]).is_some()
+}
+
+/// The rows of every testing world renamed `row @ test`, for the claims across them.
+pub fn rows_across(per_test: &[(String, Vec<RowSummary>)]) -> Vec<RowSummary> {
+    let mut all = Vec::new();
+    for (test, rows) in per_test {
+        for r in rows {
+            all.push(RowSummary {
+                name: format!("{} @ {test}", r.name),
+                ..r.clone()
+            });
+        }
+    }
+    all
+}
+
 /// The sentence for the claim `left op right` on `metric` over `rows`.
 pub fn check_claim(rows: &[RowSummary], [left, op, right]: &[String; 3], metric: Metric) -> String {
-    let find = |name: &str| rows.iter().find(|r| r.name == name).map(|r| r.get(metric));
+    let same = |a: &str, b: &str| match (split_side(a), split_side(b)) {
+        (Some(a), Some(b)) => a == b,
+        _ => a == b,
+    };
+    let find = |name: &str| {
+        rows.iter()
+            .find(|r| same(&r.name, name))
+            .map(|r| r.get(metric))
+    };
     let (Some(a), Some(b)) = (find(left), find(right)) else {
         return format!("{left} {op} {right}: a row is missing.");
     };

@@ -26,7 +26,7 @@ use std::time::Instant;
 use crate::error::{chain, Error, Result};
 use crate::world::Lighting;
 use aggregate::{check_claim, RowSummary};
-use runs::{numbers, slug, Progress, RunDir};
+use runs::{numbers, slug, Progress, RunDir, RunScores};
 use spec::{Conditions, ExperimentSpec};
 use worlds::WorldRoot;
 
@@ -70,6 +70,8 @@ pub fn run_experiment(spec_path: &Path, quick: bool, out: &Path) -> Result<Exper
                 lighting: Lighting::Day,
                 fog: 0.0,
                 platform: v.platform,
+                truth: None,
+                disagreeing_with: None,
             },
             &sizes,
         )
@@ -182,18 +184,19 @@ fn summarise(
         let mut rows = Vec::new();
         let mut csv_rows = Vec::new();
         let mut curves = Vec::new();
+        let ground_only = t.ground_only();
         for v in &spec.variants {
-            let scored: Vec<(u64, [f64; 5])> = seeds
+            let all: Vec<(u64, RunScores)> = seeds
                 .iter()
-                .filter_map(|&s| {
-                    Some((
-                        s,
-                        numbers(&RunDir::new(runs, &v.name, s).scores(&t.name)?.model),
-                    ))
-                })
+                .filter_map(|&s| Some((s, RunDir::new(runs, &v.name, s).scores(&t.name)?)))
+                .collect();
+            let scored: Vec<(u64, [f64; 5])> = all
+                .iter()
+                .filter_map(|(s, r)| Some((*s, numbers(&r.model_on(ground_only)?))))
                 .collect();
             let values: Vec<[f64; 5]> = scored.iter().map(|(_, v)| *v).collect();
-            rows.push(RowSummary::new(&v.name, &values));
+            let spreads: Vec<f64> = all.iter().filter_map(|(_, r)| r.prediction_std).collect();
+            rows.push(RowSummary::new(&v.name, &values).with_prediction_std(&spreads));
             csv_rows.push((v.name.clone(), scored));
             let sweep = RunDir::new(runs, &v.name, seeds[0])
                 .eval_dir(&t.name)
@@ -212,8 +215,8 @@ fn summarise(
         for b in &spec.baselines {
             let found = first
                 .as_ref()
-                .and_then(|f| f.baselines.iter().find(|(row, _)| row == b))
-                .map(|(_, s)| numbers(s));
+                .and_then(|f| f.baseline_on(*b, ground_only))
+                .map(|s| numbers(&s));
             let values: Vec<[f64; 5]> = found.into_iter().collect();
             if let Some(v) = values.first() {
                 markers.push((b.name().to_string(), (v[2], v[1])));
@@ -225,12 +228,20 @@ fn summarise(
             ));
         }
         let frames = first.as_ref().map_or(0, |f| f.frames);
+        let region = match t.disagreeing_with {
+            Some(other) => format!(
+                ", scored only where the {} and {} ground truths differ",
+                t.truth().name(),
+                other.name()
+            ),
+            None => String::new(),
+        };
         md.push_str(&format!(
-            "### Testing world: {} ({frames} frames, threshold 0.5)\n\n{}\n",
+            "### Testing world: {} ({frames} frames, threshold 0.5{region})\n\n{}\n",
             t.name,
             tables::markdown(&rows, seeds.len())
         ));
-        for claim in &spec.claims {
+        for claim in spec.claims.iter().filter(|c| !aggregate::across_tests(c)) {
             claims.push(match spec.tests.len() {
                 1 => check_claim(&rows, claim, spec.claim_metric),
                 _ => format!(
@@ -265,6 +276,10 @@ fn summarise(
             spec.claim_metric.name(),
             tables::across_tests(&per_test, spec.claim_metric)
         ));
+    }
+    let across = aggregate::rows_across(&per_test);
+    for claim in spec.claims.iter().filter(|c| aggregate::across_tests(c)) {
+        claims.push(check_claim(&across, claim, spec.claim_metric));
     }
     for v in &spec.variants {
         let log = RunDir::new(runs, &v.name, seeds[0])

@@ -40,7 +40,36 @@ pub struct RunScores {
     pub model: [Option<f64>; 5],
     pub model_ground_iou: Option<f64>,
     pub baselines: Vec<(BaselineRow, [Option<f64>; 5])>,
+    /// The same over the ground only (sky and void, or whatever the world marks so, left out
+    /// of both sides).
+    #[serde(default)]
+    pub model_ground: Option<[Option<f64>; 5]>,
+    #[serde(default)]
+    pub baselines_ground: Vec<(BaselineRow, [Option<f64>; 5])>,
+    /// Mean over pixels of the standard deviation of the prediction across the frames: near 0
+    /// for a model that predicts the same map whatever it sees (a positional prior).
+    #[serde(default)]
+    pub prediction_std: Option<f64>,
     pub seconds: f64,
+}
+
+impl RunScores {
+    /// The model's five scores, over the ground only where `ground_only`.
+    pub fn model_on(&self, ground_only: bool) -> Option<[Option<f64>; 5]> {
+        match ground_only {
+            true => self.model_ground,
+            false => Some(self.model),
+        }
+    }
+
+    /// The baseline `row`'s five scores, over the ground only where `ground_only`.
+    pub fn baseline_on(&self, row: BaselineRow, ground_only: bool) -> Option<[Option<f64>; 5]> {
+        let rows = match ground_only {
+            true => &self.baselines_ground,
+            false => &self.baselines,
+        };
+        rows.iter().find(|(r, _)| *r == row).map(|(_, s)| *s)
+    }
 }
 
 fn five(s: &FreespaceScores) -> [Option<f64>; 5] {
@@ -167,13 +196,17 @@ impl RunDir {
                 (BaselineRow::RowOracle, &b.row_oracle),
                 (BaselineRow::AllTraversable, &b.all_traversable),
             ];
-            rows.map(|(row, s)| (row, five(&s.all))).to_vec()
+            rows.map(|(row, s)| (row, five(&s.all), five(&s.ground)))
+                .to_vec()
         });
         let scores = RunScores {
             frames: report.frames,
             model: five(&report.scores),
             model_ground_iou: Some(report.ground_scores.iou).filter(|v| v.is_finite()),
-            baselines,
+            baselines: baselines.iter().map(|&(r, all, _)| (r, all)).collect(),
+            model_ground: Some(five(&report.ground_scores)),
+            baselines_ground: baselines.iter().map(|&(r, _, g)| (r, g)).collect(),
+            prediction_std: Some(report.dependence.prediction_std).filter(|v| v.is_finite()),
             seconds: start.elapsed().as_secs_f64(),
         };
         std::fs::create_dir_all(&out).map_err(Error::io("create", &out))?;

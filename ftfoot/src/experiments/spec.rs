@@ -41,7 +41,8 @@ pub struct ExperimentSpec {
     #[serde(default)]
     pub baselines: Vec<BaselineRow>,
     /// `[left, op, right]` over row names, op one of `>=`, `>`, `<=`, `<` (on the means of
-    /// `claim_metric`) or `/` (the ratio of the means).
+    /// `claim_metric`) or `/` (the ratio of the means); checked on every testing world, or
+    /// once across them where a side is `row @ test`.
     #[serde(default)]
     pub claims: Vec<[String; 3]>,
     #[serde(default)]
@@ -91,6 +92,35 @@ pub struct Conditions {
     /// Who drives the testing world, and whose ground truth it carries.
     #[serde(default = "warthog")]
     pub platform: PlatformKind,
+    /// Scores the same frames against another platform's ground truth (the world's
+    /// per-platform truth, `world/<split>/traversability/<platform>/`).
+    #[serde(default)]
+    pub truth: Option<PlatformKind>,
+    /// Scores only the pixels where the ground truth and this platform's differ: the rest is
+    /// left out of both sides, and the table shows the ground-only scores.
+    #[serde(default)]
+    pub disagreeing_with: Option<PlatformKind>,
+}
+
+impl Conditions {
+    /// The platform whose ground truth the frames are scored against.
+    pub fn truth(&self) -> PlatformKind {
+        self.truth.unwrap_or(self.platform)
+    }
+
+    /// Whether the table shows the ground-only scores (the world marks what is left out).
+    pub fn ground_only(&self) -> bool {
+        self.disagreeing_with.is_some()
+    }
+
+    /// The same frames with the driver's own ground truth, everything scored.
+    pub fn as_driven(&self) -> Conditions {
+        Conditions {
+            truth: None,
+            disagreeing_with: None,
+            ..self.clone()
+        }
+    }
 }
 
 fn warthog() -> PlatformKind {
@@ -107,6 +137,8 @@ fn day_only() -> Vec<Conditions> {
         lighting: Lighting::Day,
         fog: 0.0,
         platform: PlatformKind::Warthog,
+        truth: None,
+        disagreeing_with: None,
     }]
 }
 
@@ -243,10 +275,16 @@ impl ExperimentSpec {
         }
         for [left, op, right] in &spec.claims {
             for side in [left, right] {
-                if !rows.contains(side) {
+                let known = match crate::experiments::aggregate::split_side(side) {
+                    Some((row, test)) => {
+                        rows.iter().any(|r| r == row) && spec.tests.iter().any(|t| t.name == test)
+                    }
+                    None => rows.contains(side),
+                };
+                if !known {
                     return Err(bad(format!(
                         "the claim [{left:?}, {op:?}, {right:?}] names {side:?}, which is not \
-                         a row (rows: {})",
+                         a row, nor `row @ test` of a [[test]] (rows: {})",
                         rows.join(", ")
                     )));
                 }

@@ -5,15 +5,25 @@
 use crate::experiments::aggregate::RowSummary;
 use crate::experiments::spec::Metric;
 
-/// The paper's format: a row per method, accuracy, precision, recall, F and IoU.
+/// The paper's format: a row per method, accuracy, precision, recall, F and IoU; then the
+/// spread of the model's prediction across frames (near 0: the same map for every frame).
 pub fn markdown(rows: &[RowSummary], seeds: usize) -> String {
     let mut s = format!(
-        "| method ({seeds} seed{}) | accuracy | precision | recall | F | IoU |\n|---|---|---|---|---|---|\n",
+        "| method ({seeds} seed{}) | accuracy | precision | recall | F | IoU | prediction sd |\n\
+         |---|---|---|---|---|---|---|\n",
         if seeds == 1 { "" } else { "s" }
     );
     for r in rows {
         let cells: Vec<String> = r.metrics.iter().map(|m| m.show()).collect();
-        s.push_str(&format!("| {} | {} |\n", r.name, cells.join(" | ")));
+        let spread = match r.prediction_std.n {
+            0 => "-".to_string(),
+            _ => r.prediction_std.show(),
+        };
+        s.push_str(&format!(
+            "| {} | {} | {spread} |\n",
+            r.name,
+            cells.join(" | ")
+        ));
     }
     s
 }
@@ -74,8 +84,9 @@ mod tests {
             "GFL4",
             &[[0.8, 0.7, 0.6, 0.65, 0.5], [0.8, 0.7, 0.6, 0.65, 0.7]],
         );
-        let md = markdown(&[row], 2);
-        assert!(md.contains("| GFL4 | 0.800 ± 0.000 | 0.700 ± 0.000 | 0.600 ± 0.000 | 0.650 ± 0.000 | 0.600 ± 0.141 |"), "{md}");
+        let md = markdown(&[row.clone(), row.with_prediction_std(&[0.1, 0.3])], 2);
+        assert!(md.contains("| GFL4 | 0.800 ± 0.000 | 0.700 ± 0.000 | 0.600 ± 0.000 | 0.650 ± 0.000 | 0.600 ± 0.141 | - |"), "{md}");
+        assert!(md.contains("| 0.600 ± 0.141 | 0.200 ± 0.141 |"), "{md}");
         let c = csv(&[("GFL4".into(), vec![(0, [0.5, f64::NAN, 0.0, 0.0, 1.0])])]);
         assert!(
             c.ends_with("\"GFL4\",0,0.500000,,0.000000,0.000000,1.000000\n"),

@@ -3,11 +3,20 @@
 //! layout, Warthog-driven, day) and a testing world per condition (lighting, fog, platform).
 //! A split counts as there once its `<split>.done` marker is written after the generation
 //! returned; a split without one (an interrupted generation) is generated again.
+//!
+//! A world scored against another platform's ground truth (`Conditions::truth`,
+//! `disagreeing_with`) is a relabelled view of the world as driven: the same files,
+//! hard-linked, with `gt_image/` rewritten from the world's per-platform truth
+//! (`world/<split>/traversability/<platform>/`), so that every model is scored on the same
+//! frames against each platform's truth.
 
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::experiments::spec::{Conditions, WorldSizes};
+use crate::formats::files::link_tree;
+use crate::formats::freespace::UNREACHABLE;
+use crate::formats::image::{read_gray, write_gray_png};
 use crate::world::{generate, CameraConfig, GenerateConfig, Layout, Lighting, PlatformKind};
 
 /// The three ORFD splits and the map seed of each.
@@ -19,6 +28,16 @@ pub struct WorldRoot {
     platform: PlatformKind,
     lighting: Lighting,
     fog: f32,
+    relabel: Option<Relabel>,
+}
+
+/// Another platform's ground truth over the frames of `base` (the world as driven).
+struct Relabel {
+    base: Box<WorldRoot>,
+    truth: PlatformKind,
+    /// Pixels where `truth` and this platform agree are marked [`UNREACHABLE`]: left out of
+    /// the ground-only scores.
+    disagreeing_with: Option<PlatformKind>,
 }
 
 impl WorldRoot {
@@ -40,12 +59,22 @@ impl WorldRoot {
             z.test_frames,
             if z.small_lidar { "-small-lidar" } else { "" }
         );
-        WorldRoot {
-            dir: worlds.join(key),
-            platform: conditions.platform,
-            lighting: conditions.lighting,
-            fog: conditions.fog,
+        let as_driven = conditions.as_driven();
+        if *conditions != as_driven {
+            let base = WorldRoot::new(worlds, &as_driven, sizes);
+            let (truth, other) = (conditions.truth(), conditions.disagreeing_with);
+            let vs = other.map_or(String::new(), |o| format!("-where-{}-differs", o.name()));
+            return WorldRoot {
+                dir: worlds.join(format!("{key}-{}-truth{vs}", truth.name())),
+                relabel: Some(Relabel {
+                    base: Box::new(base),
+                    truth,
+                    disagreeing_with: other,
+                }),
+                ..as_driven_root(worlds, key, conditions)
+            };
         }
+        as_driven_root(worlds, key, conditions)
     }
 
     /// Generates `split` unless it is already there; true if it was generated now.
@@ -53,6 +82,17 @@ impl WorldRoot {
         let done = self.dir.join(format!("{split}.done"));
         if done.exists() {
             return Ok(false);
+        }
+        if let Some(r) = &self.relabel {
+            r.base.ensure(split, sizes)?;
+            r.write(&self.dir, split)?;
+            let text = format!(
+                "relabelled from {} with the {} truth\n",
+                r.base.dir.display(),
+                r.truth.name()
+            );
+            std::fs::write(&done, text).map_err(Error::io("write", &done))?;
+            return Ok(true);
         }
         let (seed, frames) = match split {
             "training" => (SPLITS[0].1, sizes.train_frames),
@@ -108,5 +148,64 @@ impl WorldRoot {
             cfg.lidar.columns = 256;
         }
         cfg
+    }
+}
+
+fn as_driven_root(worlds: &Path, key: String, conditions: &Conditions) -> WorldRoot {
+    WorldRoot {
+        dir: worlds.join(key),
+        platform: conditions.platform,
+        lighting: conditions.lighting,
+        fog: conditions.fog,
+        relabel: None,
+    }
+}
+
+impl Relabel {
+    /// `split` of the base world at `dir`, its ground truth replaced.
+    fn write(&self, dir: &Path, split: &str) -> Result<()> {
+        let base = &self.base.dir;
+        let images = base.join("Final_Dataset").join(split);
+        let to = dir.join("Final_Dataset").join(split);
+        if to.exists() {
+            std::fs::remove_dir_all(&to).map_err(Error::io("remove", &to))?;
+        }
+        link_tree(&images, &to, &["gt_image"])?;
+        let poses = ["ORFD-custom", split];
+        let pose_dir = |root: &Path| poses.iter().fold(root.to_path_buf(), |p, s| p.join(s));
+        link_tree(&pose_dir(base), &pose_dir(dir), &[])?;
+        let truth_dir = base.join("world").join(split).join("traversability");
+        let gt_from = images.join("gt_image");
+        let gt_to = to.join("gt_image");
+        std::fs::create_dir_all(&gt_to).map_err(Error::io("create", &gt_to))?;
+        let entries = std::fs::read_dir(&gt_from).map_err(Error::io("read", &gt_from))?;
+        for entry in entries {
+            let name = entry.map_err(Error::io("read", &gt_from))?.file_name();
+            let name = name.to_string_lossy();
+            let Some(stem) = name.strip_suffix("_fillcolor.png") else {
+                continue;
+            };
+            let own = |p: PlatformKind| truth_dir.join(p.name()).join(format!("{stem}.png"));
+            let mut gt = read_gray(&own(self.truth))?;
+            if let Some(other) = self.disagreeing_with {
+                let path = own(other);
+                let theirs = read_gray(&path)?;
+                if theirs.data.len() != gt.data.len() {
+                    return Err(Error::Config(format!(
+                        "{}: another size than {}",
+                        path.display(),
+                        own(self.truth).display()
+                    )));
+                }
+                for (v, w) in gt.data.iter_mut().zip(&theirs.data) {
+                    if v == w {
+                        *v = UNREACHABLE;
+                    }
+                }
+            }
+            let (w, h) = (gt.width as u32, gt.height as u32);
+            write_gray_png(&gt_to.join(&*name), &gt.data, w, h)?;
+        }
+        Ok(())
     }
 }

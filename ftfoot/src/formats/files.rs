@@ -56,3 +56,25 @@ fn not_empty(path: &Path, bytes: u64) -> Result<()> {
         _ => Ok(()),
     }
 }
+
+/// Mirrors the folder `from` at `to`, every file hard-linked (copied where the file system
+/// cannot link), except the entries of `from` named in `skip`: a second view of a dataset
+/// that costs no space.
+pub fn link_tree(from: &Path, to: &Path, skip: &[&str]) -> Result<()> {
+    create_dir(to)?;
+    let entries = std::fs::read_dir(from).map_err(|e| FormatError::read(from, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| FormatError::read(from, e))?;
+        let name = entry.file_name();
+        if skip.iter().any(|s| name == *s) {
+            continue;
+        }
+        let (src, dst) = (entry.path(), to.join(&name));
+        if entry.path().is_dir() {
+            link_tree(&src, &dst, &[])?;
+        } else if std::fs::hard_link(&src, &dst).is_err() {
+            std::fs::copy(&src, &dst).map_err(|e| FormatError::write(&dst, e))?;
+        }
+    }
+    Ok(())
+}
