@@ -51,6 +51,8 @@ pub struct EpochPoint {
     /// L_ss, L_se, L_ce, L_sn, total.
     pub losses: [f64; 5],
     pub validation: Option<f64>,
+    /// The prediction's spread across the validation frames (near 0: one map for all).
+    pub prediction_std: Option<f64>,
 }
 
 pub const TERMS: [&str; 5] = ["ss", "se", "ce", "sn", "total"];
@@ -71,6 +73,7 @@ pub fn read_epochs(path: &Path) -> Result<Vec<EpochPoint>> {
             epoch: r["epoch"].as_u64().unwrap_or(0) as usize + 1,
             losses: TERMS.map(|t| loss[t].as_f64().unwrap_or(f64::NAN)),
             validation: r["value"].as_f64(),
+            prediction_std: r["validation"]["prediction_std"].as_f64(),
         });
     }
     Ok(out)
@@ -84,7 +87,8 @@ const COLOURS: [RGBColor; 5] = [
     RGBColor(0, 0, 0),
 ];
 
-/// Two panels: each loss term per epoch, and the validation metric per epoch.
+/// Two panels: each loss term per epoch, and the validation metric per epoch beside the
+/// spread of the prediction across the validation frames.
 pub fn training_figure(
     title: &str,
     epochs: &[EpochPoint],
@@ -148,7 +152,7 @@ pub fn training_figure(
             .position(SeriesLabelPosition::UpperRight)
             .draw()?;
         let mut chart = ChartBuilder::on(&right)
-            .caption(format!("validation {metric} per epoch"), (FAMILY, 15))
+            .caption("validation, per epoch", (FAMILY, 15))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(55)
@@ -156,20 +160,39 @@ pub fn training_figure(
         chart
             .configure_mesh()
             .x_desc("epoch")
-            .y_desc(format!("validation {metric}"))
+            .y_desc(format!("{metric}; prediction sd"))
             .label_style((FAMILY, 12))
             .axis_desc_style((FAMILY, 14))
             .draw()?;
-        let points: Vec<(i32, f64)> = epochs
-            .iter()
-            .filter_map(|e| e.validation.map(|v| (e.epoch as i32, v)))
-            .collect();
-        chart.draw_series(LineSeries::new(points.clone(), COLOURS[0].stroke_width(2)))?;
-        chart.draw_series(
-            points
-                .into_iter()
-                .map(|p| Circle::new(p, 4, COLOURS[0].filled())),
-        )?;
+        let series: [(String, fn(&EpochPoint) -> Option<f64>); 2] = [
+            (format!("validation {metric}"), |e| e.validation),
+            ("prediction sd across frames".into(), |e| e.prediction_std),
+        ];
+        for (k, (label, value)) in series.into_iter().enumerate() {
+            let colour = COLOURS[k];
+            let points: Vec<(i32, f64)> = epochs
+                .iter()
+                .filter_map(|e| value(e).map(|v| (e.epoch as i32, v)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
+            chart.draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 4, colour.filled())),
+            )?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font((FAMILY, 12))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
         Ok::<(), Box<dyn std::error::Error + '_>>(())
     })?;
     Ok(())
