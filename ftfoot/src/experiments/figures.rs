@@ -164,15 +164,16 @@ pub fn training_figure(
             .label_style((FAMILY, 12))
             .axis_desc_style((FAMILY, 14))
             .draw()?;
-        let series: [(String, fn(&EpochPoint) -> Option<f64>); 2] = [
-            (format!("validation {metric}"), |e| e.validation),
-            ("prediction sd across frames".into(), |e| e.prediction_std),
+        let values = |e: &EpochPoint, k: usize| [e.validation, e.prediction_std][k];
+        let labels = [
+            format!("validation {metric}"),
+            "prediction sd across frames".into(),
         ];
-        for (k, (label, value)) in series.into_iter().enumerate() {
+        for (k, label) in labels.into_iter().enumerate() {
             let colour = COLOURS[k];
             let points: Vec<(i32, f64)> = epochs
                 .iter()
-                .filter_map(|e| value(e).map(|v| (e.epoch as i32, v)))
+                .filter_map(|e| values(e, k).map(|v| (e.epoch as i32, v)))
                 .collect();
             chart
                 .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
