@@ -182,9 +182,10 @@ impl RunDir {
         let mut data = cfg.data.clone();
         data.root = root.to_path_buf();
         let split = Source::open(&data, "testing", false)?;
+        // The geometry baseline judges slopes by the platform whose truth is scored.
         let ecfg = EvalConfig {
             frame_statistics: cfg.frame_statistics,
-            max_slope_deg: test.platform.platform().max_slope_deg as f64,
+            max_slope_deg: test.truth().platform().max_slope_deg as f64,
             ..EvalConfig::default()
         };
         let report = evaluate(&model, &split, &ecfg, true)?;
