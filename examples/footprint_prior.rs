@@ -77,19 +77,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let (h, w) = size;
     let mirror = |v: &[f64], p: usize| v[p - p % w + (w - 1 - p % w)];
+    // The optimum, and the mean L_ce it reaches on the fitted frames (flipped half the time).
+    let mut loss = 0.0;
     let prior: Vec<bool> = (0..h * w)
         .map(|p| {
-            let (ap, bp) = (a[p] + mirror(&a, p), b[p] + mirror(&b, p));
-            ap / (ap + bp) > 0.5
+            let (ap, bp) = (0.5 * (a[p] + mirror(&a, p)), 0.5 * (b[p] + mirror(&b, p)));
+            let q = (ap / (ap + bp)).clamp(1e-9, 1.0 - 1e-9);
+            loss -= ap * q.ln() + bp * (1.0 - q).ln();
+            q > 0.5
         })
         .collect();
     println!(
         "fitted on {} of {}: {frames} frames with a footprint, footprint {:.2} % of a frame's \
-         pixels on average; the position-only optimum calls {:.1} % of the image traversable",
+         pixels on average; the position-only optimum calls {:.1} % of the image traversable \
+         and reaches a mean L_ce of {:.3} on these frames",
         args[2],
         root.display(),
         100.0 * share / frames as f64,
-        100.0 * prior.iter().filter(|&&v| v).count() as f64 / prior.len() as f64
+        100.0 * prior.iter().filter(|&&v| v).count() as f64 / prior.len() as f64,
+        loss / frames as f64
     );
     for pair in args[3..].chunks(2) {
         let (score_root, split) = (Path::new(&pair[0]), &pair[1]);
