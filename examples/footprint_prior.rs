@@ -40,7 +40,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let root = Path::new(&args[1]);
     let fit = open(root, &args[2])?;
-    let (mut a, mut b) = (Vec::<f64>::new(), Vec::<f64>::new());
+    // a: footprint weight, b: other-pixel weight, c: the part of b on pixels the ground truth
+    // calls not traversable (obstacles, sky), what a predictor that reads them could drop.
+    let (mut a, mut b, mut c) = (Vec::<f64>::new(), Vec::<f64>::new(), Vec::<f64>::new());
     let (mut size, mut frames, mut share) = ((0, 0), 0usize, 0.0);
     for i in 0..fit.frames().len() {
         let Some(f) = fit.footprint(i)? else { continue };
@@ -50,7 +52,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             continue;
         }
         if a.is_empty() {
-            (a, b, size) = (vec![0.0; n], vec![0.0; n], (f.height, f.width));
+            (a, b, c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            size = (f.height, f.width);
         }
         if (f.height, f.width) != size {
             return Err(format!(
@@ -63,10 +66,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             1.0 / inside as f64,
             OTHER_WEIGHT / (n - inside).max(1) as f64,
         );
+        let truth = fit.freespace(i)?.filter(|t| t.data.len() == n);
         for (p, &v) in f.data.iter().enumerate() {
             match v > 0 {
                 true => a[p] += wa,
                 false => b[p] += wb,
+            }
+            if let (false, Some(t)) = (v > 0, &truth) {
+                c[p] += if t.data[p] == 0 { wb } else { 0.0 };
             }
         }
         frames += 1;
@@ -78,24 +85,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (h, w) = size;
     let mirror = |v: &[f64], p: usize| v[p - p % w + (w - 1 - p % w)];
     // The optimum, and the mean L_ce it reaches on the fitted frames (flipped half the time).
-    let mut loss = 0.0;
+    let (mut loss, mut blocked_part) = (0.0, 0.0);
     let prior: Vec<bool> = (0..h * w)
         .map(|p| {
             let (ap, bp) = (0.5 * (a[p] + mirror(&a, p)), 0.5 * (b[p] + mirror(&b, p)));
             let q = (ap / (ap + bp)).clamp(1e-9, 1.0 - 1e-9);
             loss -= ap * q.ln() + bp * (1.0 - q).ln();
+            blocked_part -= 0.5 * (c[p] + mirror(&c, p)) * (1.0 - q).ln();
             q > 0.5
         })
         .collect();
     println!(
         "fitted on {} of {}: {frames} frames with a footprint, footprint {:.2} % of a frame's \
          pixels on average; the position-only optimum calls {:.1} % of the image traversable \
-         and reaches a mean L_ce of {:.3} on these frames",
+         and reaches a mean L_ce of {:.3} on these frames, {:.3} of it on pixels the ground \
+         truth calls not traversable (what a predictor that reads those could drop)",
         args[2],
         root.display(),
         100.0 * share / frames as f64,
         100.0 * prior.iter().filter(|&&v| v).count() as f64 / prior.len() as f64,
-        loss / frames as f64
+        loss / frames as f64,
+        blocked_part / frames as f64
     );
     for pair in args[3..].chunks(2) {
         let (score_root, split) = (Path::new(&pair[0]), &pair[1]);
