@@ -171,9 +171,8 @@ impl Relabel {
             std::fs::remove_dir_all(&to).map_err(Error::io("remove", &to))?;
         }
         link_tree(&images, &to, &["gt_image"])?;
-        let poses = ["ORFD-custom", split];
-        let pose_dir = |root: &Path| poses.iter().fold(root.to_path_buf(), |p, s| p.join(s));
-        link_tree(&pose_dir(base), &pose_dir(dir), &[])?;
+        let poses = |root: &Path| root.join("ORFD-custom").join(split);
+        link_tree(&poses(base), &poses(dir), &[])?;
         let truth_dir = base.join("world").join(split).join("traversability");
         let gt_from = images.join("gt_image");
         let gt_to = to.join("gt_image");
