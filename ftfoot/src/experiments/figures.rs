@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use crate::error::{Error, Result};
 use crate::eval::metrics::ThresholdSweep;
 use crate::eval::plot::{precision_recall_png, Curve, Marker};
-use crate::plotting::{draw_png, FAMILY};
+use crate::plotting::{draw_png, Area, FAMILY};
 
 /// The precision-recall curve of a run's `sweep.csv`.
 pub fn read_sweep(path: &Path) -> Result<Vec<(f64, f64)>> {
@@ -104,34 +104,91 @@ pub fn training_figure(
         .filter(finite)
         .fold(0.0f64, f64::max)
         * 1.1;
+    let losses = TERMS.iter().enumerate().map(|(k, term)| {
+        let label = match *term {
+            "total" => "total".to_string(),
+            _ => format!("L_{term}"),
+        };
+        let points = epochs.iter().map(|e| (e.epoch as i32, e.losses[k]));
+        (label, points.filter(|p| p.1.is_finite()).collect())
+    });
+    let validation = |value: fn(&EpochPoint) -> Option<f64>| -> Vec<(i32, f64)> {
+        let points = epochs
+            .iter()
+            .filter_map(|e| value(e).map(|v| (e.epoch as i32, v)));
+        points.collect()
+    };
+    let checks = [
+        (format!("validation {metric}"), validation(|e| e.validation)),
+        (
+            "prediction sd across frames".to_string(),
+            validation(|e| e.prediction_std),
+        ),
+    ];
     draw_png(path, (1000, 420), |root| {
-        let root = root.titled(title, (FAMILY, 18))?;
+        let root = root
+            .titled(title, (FAMILY, 18))
+            .map_err(|e| e.to_string())?;
         let (left, right) = root.split_horizontally(520);
-        let mut chart = ChartBuilder::on(&left)
-            .caption("loss terms, mean per epoch", (FAMILY, 15))
+        let panel = Panel {
+            caption: "loss terms, mean per epoch",
+            y_desc: "loss".into(),
+            epochs: last,
+            y_max: top.max(1e-6),
+            legend: SeriesLabelPosition::UpperRight,
+        };
+        panel.draw(&left, losses.collect())?;
+        let panel = Panel {
+            caption: "validation, per epoch",
+            y_desc: format!("{metric}; prediction sd"),
+            y_max: 1.0,
+            legend: SeriesLabelPosition::UpperLeft,
+            ..panel
+        };
+        panel.draw(&right, checks.to_vec())
+    })?;
+    Ok(())
+}
+
+/// One panel of the training figure: a line with a dot per epoch for each series.
+struct Panel {
+    caption: &'static str,
+    y_desc: String,
+    epochs: i32,
+    y_max: f64,
+    legend: SeriesLabelPosition,
+}
+
+impl Panel {
+    /// Plotters' errors borrow the backend; the figure only needs their message.
+    fn draw(
+        &self,
+        area: &Area<'_>,
+        series: Vec<(String, Vec<(i32, f64)>)>,
+    ) -> std::result::Result<(), String> {
+        self.try_draw(area, series).map_err(|e| e.to_string())
+    }
+
+    fn try_draw<'a>(
+        &self,
+        area: &Area<'a>,
+        series: Vec<(String, Vec<(i32, f64)>)>,
+    ) -> std::result::Result<(), Box<dyn std::error::Error + 'a>> {
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.caption, (FAMILY, 15))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(55)
-            .build_cartesian_2d(1i32..last, 0f64..top.max(1e-6))?;
+            .build_cartesian_2d(1i32..self.epochs, 0f64..self.y_max)?;
         chart
             .configure_mesh()
             .x_desc("epoch")
-            .y_desc("loss")
+            .y_desc(&self.y_desc)
             .label_style((FAMILY, 12))
             .axis_desc_style((FAMILY, 14))
             .draw()?;
-        for (k, term) in TERMS.iter().enumerate() {
+        for (k, (label, points)) in series.into_iter().enumerate() {
             let colour = COLOURS[k];
-            let points: Vec<(i32, f64)> = epochs
-                .iter()
-                .map(|e| (e.epoch as i32, e.losses[k]))
-                .filter(|p| p.1.is_finite())
-                .collect();
-            let label = if *term == "total" {
-                "total".to_string()
-            } else {
-                format!("L_{term}")
-            };
             chart
                 .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
                 .label(label)
@@ -149,52 +206,8 @@ pub fn training_figure(
             .background_style(WHITE.mix(0.9))
             .border_style(BLACK)
             .label_font((FAMILY, 12))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(self.legend.clone())
             .draw()?;
-        let mut chart = ChartBuilder::on(&right)
-            .caption("validation, per epoch", (FAMILY, 15))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(55)
-            .build_cartesian_2d(1i32..last, 0f64..1f64)?;
-        chart
-            .configure_mesh()
-            .x_desc("epoch")
-            .y_desc(format!("{metric}; prediction sd"))
-            .label_style((FAMILY, 12))
-            .axis_desc_style((FAMILY, 14))
-            .draw()?;
-        let values = |e: &EpochPoint, k: usize| [e.validation, e.prediction_std][k];
-        let labels = [
-            format!("validation {metric}"),
-            "prediction sd across frames".into(),
-        ];
-        for (k, label) in labels.into_iter().enumerate() {
-            let colour = COLOURS[k];
-            let points: Vec<(i32, f64)> = epochs
-                .iter()
-                .filter_map(|e| values(e, k).map(|v| (e.epoch as i32, v)))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
-                });
-            chart.draw_series(
-                points
-                    .into_iter()
-                    .map(|p| Circle::new(p, 4, colour.filled())),
-            )?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font((FAMILY, 12))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
-        Ok::<(), Box<dyn std::error::Error + '_>>(())
-    })?;
-    Ok(())
+        Ok(())
+    }
 }
