@@ -165,12 +165,14 @@ fn driven_paths_stay_on_crossable_ground_and_footprints_land_on_it() {
             "{}: only {seen} footprint pixels in view",
             kind.name()
         );
-        // Obstacles line the trails a few metres from the route, so a disc without an
-        // occlusion test sometimes lands on one that hides a bend ahead: 5% of the Warthog's
-        // pixels, 13% of the ATV's, whose 150 poses reach 30 m ahead. The cells under the
-        // discs are checked above; this bounds what the missing occlusion test costs.
+        // Obstacles line the trails a few metres from the route and lie on them, so a disc
+        // without an occlusion test often lands on one that hides the path behind it: 1% of
+        // the Warthog's pixels, 14% of the small UGV's and 32% of the ATV's, whose 150 poses
+        // reach 30 m ahead (2026-12-17; 5% and 13% before the obstacles on the trails). The
+        // cells under the discs are checked above; this bounds what the missing occlusion
+        // test costs.
         assert!(
-            frac >= 0.85,
+            frac >= 0.6,
             "{}: only {:.1}% of footprint pixels traversable",
             kind.name(),
             100.0 * frac

@@ -2,15 +2,20 @@
 //! berms, scattered over the open ground and lined along the trails, close enough to the
 //! driven line that they fill the lower half of the camera image.
 //!
+//! Some obstacles lie on the trails themselves, so that a platform following a trail has to
+//! swerve around them: the obstacle then sits in the image region where footprints usually
+//! fall, and the footprint bends away from it, the only way footprints can teach that such a
+//! thing is not traversable (docs/world.md, "What footprints reward").
+//!
 //! A berm keeps the grass class: it looks like the ground around it and only its slope
 //! (beyond every platform's limit) makes it impassable, which is what the geometric branch
 //! of the network has to detect.
 
 use crate::world::terrain::classes::Class;
-use crate::world::terrain::noise::{smoothstep, Noise2};
+use crate::world::terrain::noise::{hash2, smoothstep, Noise2};
 use crate::world::terrain::trails::Trails;
 use crate::world::terrain::vertex_grid::VertexGrid;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const LUMPS: u64 = 27;
@@ -96,6 +101,33 @@ impl Obstacle {
                 length: rng.gen_range(3.0..9.0),
                 height: rng.gen_range(0.8..1.6),
                 slope_deg: rng.gen_range(38.0..55.0),
+            }
+        }
+    }
+
+    /// A random obstacle to lie on a trail heading along `heading`: a rock, a bush, or a log
+    /// across part of the trail, all large enough that a platform must leave the line.
+    fn on_trail(rng: &mut ChaCha8Rng, heading: f32) -> Obstacle {
+        let u: f32 = rng.gen();
+        if u < 0.4 {
+            let radius = rng.gen_range(0.45..1.0);
+            Obstacle::Dome {
+                class: Class::Rock,
+                radius,
+                height: radius * rng.gen_range(0.6..0.9),
+            }
+        } else if u < 0.75 {
+            let radius = rng.gen_range(0.6..1.2);
+            Obstacle::Dome {
+                class: Class::Bush,
+                radius,
+                height: radius * rng.gen_range(0.8..1.1),
+            }
+        } else {
+            Obstacle::Log {
+                angle: heading + std::f32::consts::FRAC_PI_2 + rng.gen_range(-0.4..0.4),
+                length: rng.gen_range(1.5..3.0),
+                radius: rng.gen_range(0.2..0.35),
             }
         }
     }
@@ -245,5 +277,94 @@ pub fn line_trails(
             }
             obstacle.stamp(grid, fields, &lumps, x, y);
         }
+    }
+}
+
+/// Obstacles on the trails, about one per `spacing` metres of trail (trail points are a metre
+/// apart), each off the centre line by at most half the trail's half width: a platform
+/// following the trail sees it ahead, near the image centre, and swerves.
+pub fn block_trails(
+    seed: u64,
+    grid: &VertexGrid,
+    trails: &Trails,
+    fields: &mut Fields,
+    spacing: f32,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(hash2(seed, 0xB10C, 0));
+    let lumps = Noise2::new(seed, LUMPS ^ 0xB10C);
+    for point in trails.lines.iter().flatten() {
+        if rng.gen::<f32>() * spacing > 1.0 {
+            continue;
+        }
+        let obstacle = Obstacle::on_trail(&mut rng, point.heading);
+        let offset = rng.gen_range(-0.5..0.5) * point.half_width;
+        let (x, y) = point.beside(offset);
+        if grid.contains(x, y) && !fields.class(grid.nearest(x, y)).is_wet() {
+            obstacle.stamp(grid, fields, &lumps, x, y);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::terrain::trails::TrailPoint;
+
+    /// A straight trail 300 m along x on flat grass, 2.4 m wide.
+    fn straight_trail(grid: &VertexGrid) -> Trails {
+        let line: Vec<TrailPoint> = (5..305)
+            .map(|x| TrailPoint {
+                x: x as f32,
+                y: 10.0,
+                heading: 0.0,
+                half_width: 1.2,
+            })
+            .collect();
+        Trails {
+            mask: vec![0.0; grid.nx * grid.ny],
+            lines: vec![line],
+        }
+    }
+
+    #[test]
+    fn obstacles_lie_on_the_trail_about_once_per_spacing() {
+        let grid = VertexGrid {
+            nx: 3101,
+            ny: 201,
+            cell: 0.1,
+        };
+        let n = grid.nx * grid.ny;
+        let (mut ground, mut surface) = (vec![0.0f32; n], vec![0.0f32; n]);
+        let mut classes = vec![Class::Grass as u8; n];
+        let mut fields = Fields {
+            ground: &mut ground,
+            surface: &mut surface,
+            classes: &mut classes,
+        };
+        let spacing = 18.0;
+        block_trails(3, &grid, &straight_trail(&grid), &mut fields, spacing);
+        // Metres along the trail whose cross-section (the trail's width) holds an obstacle.
+        let mut blocked_metres = vec![false; 310];
+        for (k, &class) in classes.iter().enumerate() {
+            if class == Class::Grass as u8 {
+                continue;
+            }
+            let (x, y) = grid.pos(k);
+            assert!(
+                (y - 10.0).abs() < 2.6,
+                "an obstacle vertex {:.1} m off the centre line",
+                (y - 10.0).abs()
+            );
+            if (y - 10.0).abs() <= 1.2 {
+                blocked_metres[x as usize] = true;
+            }
+        }
+        // Runs of blocked metres are obstacles (two may touch: a lower bound).
+        let runs = blocked_metres.windows(2).filter(|w| w[1] && !w[0]).count();
+        let expected = 300.0 / spacing;
+        assert!(
+            (0.5 * expected..1.6 * expected).contains(&(runs as f32)),
+            "{runs} obstacles on 300 m of trail, about {expected:.0} expected"
+        );
     }
 }

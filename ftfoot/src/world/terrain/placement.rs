@@ -5,7 +5,7 @@
 use crate::world::terrain::classes::Class;
 use crate::world::terrain::grid_filter::box_mean;
 use crate::world::terrain::noise::{hash2, smoothstep, unit, Noise2};
-use crate::world::terrain::obstacles::{line_trails, scatter_open_ground, Fields};
+use crate::world::terrain::obstacles::{block_trails, line_trails, scatter_open_ground, Fields};
 use crate::world::terrain::trails::{draw_trails, Trails};
 use crate::world::terrain::trees::Tree;
 use crate::world::terrain::vertex_grid::VertexGrid;
@@ -20,6 +20,9 @@ const FOREST: u64 = 24;
 const STONES: u64 = 25;
 const REED_HEIGHT: u64 = 26;
 const GRAVEL: u64 = 29;
+
+/// Metres of trail per obstacle lying on it.
+const TRAIL_OBSTACLE_SPACING: f32 = 18.0;
 
 /// The classes and both height fields on one vertex grid.
 pub struct Layout {
@@ -69,6 +72,7 @@ pub fn place(seed: u64, terrain: Vec<f32>, nx: usize, ny: usize, cell: f32) -> L
     };
     line_trails(seed, &grid, &trails, &mut fields, &mut rng);
     scatter_open_ground(seed, &grid, &trails, &mut fields, &mut rng);
+    block_trails(seed, &grid, &trails, &mut fields, TRAIL_OBSTACLE_SPACING);
     let mut layout = Layout {
         ground,
         surface,
