@@ -2,7 +2,8 @@
 # The main job on the built-in procedural world, with ORFD's three splits on three different
 # maps (ORFD layout, 320x180, Warthog ground truth): a training world (footprints only), a
 # validation world (only to choose the checkpoint) and a testing world (the reported scores).
-# Trains GFL4 from footprints alone for a bounded time, then scores `model_best` on the testing
+# Trains GFL4 from footprints alone for a bounded time (settings beyond the flags in
+# scripts/demo.toml: L_ce weighted 5), then scores `model_best` on the testing
 # world beside the footprint-mask, geometry (Warthog slope limit) and row-only baselines, and
 # draws four testing frames (RGB, footprint, prediction, ground truth) to eval/frames.png.
 # Usage: bash scripts/demo.sh [OUT_DIR] [TRAIN_MINUTES]
@@ -30,7 +31,7 @@ done
 #   over crests;
 # - validation and evaluation normalise each frame with its own batch-norm statistics, as
 #   training with batch 1 does; the running statistics (the reference's) are scored beside.
-$ftfoot train --data "$out/world" --height 180 --width 320 --epochs 50 \
+$ftfoot train --config scripts/demo.toml --data "$out/world" --height 180 --width 320 --epochs 50 \
   --footprint-heights poses --frame-statistics --time-budget-min "$minutes" --out "$out/train"
 $ftfoot eval --checkpoint "$out/train/model_best.safetensors" --split testing \
   --figure-frames 4 --out "$out/eval"
