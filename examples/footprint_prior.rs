@@ -29,7 +29,7 @@
 //! Run: `cargo run --release --example footprint_prior -- <root> <fit split> [<root> <split>]...`
 //! Footprints are placed at the future poses' own heights, as `scripts/demo.sh` trains.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ftfoot::data::{OrfdConfig, OrfdDataset};
 use ftfoot::eval::metrics::Confusion;
@@ -146,9 +146,7 @@ fn open(root: &Path, split: &str) -> Result<OrfdDataset, Error> {
 
 /// The world's class image of frame `stem` of `split`, or an error naming the file.
 fn classes(root: &Path, split: &str, stem: &str, n: usize) -> Result<Vec<u8>, Error> {
-    let path: PathBuf = ExtrasWriter::dir(root, split)
-        .join("class")
-        .join(format!("{stem}.png"));
+    let path = ExtrasWriter::class_image(root, split, stem);
     let image = read_gray(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     if image.data.len() != n {
         return Err(format!("{}: not the footprint's size", path.display()).into());
@@ -279,7 +277,8 @@ fn main() -> Result<(), Error> {
     for pair in args[3..].chunks(2) {
         let (score_root, split) = (Path::new(&pair[0]), pair[1].as_str());
         let ds = open(score_root, split)?;
-        let mut scores = [(); 6].map(|_| Confusion::default());
+        // Per optimum: over all pixels, and on the ground only.
+        let mut scores = [(); 3].map(|_| (Confusion::default(), Confusion::default()));
         for i in 0..ds.frames().len() {
             let Some((truth, region)) = ds.ground_truth(i)? else {
                 continue;
@@ -298,21 +297,20 @@ fn main() -> Result<(), Error> {
                     .collect()
             };
             let predictions = [
-                prior.clone(),
-                read(&appearance, &|p| class[p]),
-                read(&coarse, &|p| majority[keys.block(p)]),
+                &prior,
+                &read(&appearance, &|p| class[p]),
+                &read(&coarse, &|p| majority[keys.block(p)]),
             ];
             let truth: Vec<bool> = truth.data.iter().map(|&v| v > 0).collect();
             let region: Vec<bool> = region.data.iter().map(|&v| v > 0).collect();
-            for (k, prediction) in predictions.iter().enumerate() {
-                scores[2 * k].add(&truth, prediction);
-                scores[2 * k + 1].add_where(&truth, prediction, &region);
+            for ((all, ground), prediction) in scores.iter_mut().zip(predictions) {
+                all.add(&truth, prediction);
+                ground.add_where(&truth, prediction, &region);
             }
         }
-        let s = scores.map(|c| c.scores());
         println!("scored on {split} of {}:", score_root.display());
-        for (k, (name, _)) in optima.iter().enumerate() {
-            let (all, ground) = (&s[2 * k], &s[2 * k + 1]);
+        for ((name, _), (all, ground)) in optima.iter().zip(&scores) {
+            let (all, ground) = (all.scores(), ground.scores());
             println!(
                 "  {name} optimum: IoU {:.3}, precision {:.3}, recall {:.3}, accuracy {:.3}; \
                  on the ground only (128 left out): IoU {:.3}, accuracy {:.3}",

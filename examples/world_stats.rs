@@ -10,7 +10,7 @@
 //! pixels the ground truth marks 128 (sky, or a ray that leaves the map).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use ftfoot::data::{Calibration, Mask, OrfdConfig, OrfdDataset};
 use ftfoot::eval::row_prior::RowPrior;
@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sky_sum += sky;
         crest_frames += usize::from(sky > 0.5);
         let below = below_horizon(&ds.calibration(i)?, truth.height, truth.width);
-        let class_file = class_path(&root, &args[2], &frame.timestamp);
+        let class_file = ExtrasWriter::class_image(&root, &args[2], &frame.timestamp);
         let class_image = Some(class_file)
             .filter(|p| p.is_file())
             .map(|p| read_gray(&p))
@@ -143,11 +143,4 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
-}
-
-/// The world's per-pixel class image of a frame of `split`, written beside the layout.
-fn class_path(root: &Path, split: &str, stem: &str) -> PathBuf {
-    ExtrasWriter::dir(root, split)
-        .join("class")
-        .join(format!("{stem}.png"))
 }

@@ -17,6 +17,7 @@ use crate::world::terrain::trails::Trails;
 use crate::world::terrain::vertex_grid::VertexGrid;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::ops::Range;
 
 const LUMPS: u64 = 27;
 const SCRUB: u64 = 28;
@@ -71,24 +72,25 @@ enum Obstacle {
 }
 
 impl Obstacle {
+    /// A dome of `radius` whose height is `radius` times a ratio drawn from `ratio`.
+    fn dome(rng: &mut ChaCha8Rng, class: Class, radius: f32, ratio: Range<f32>) -> Obstacle {
+        Obstacle::Dome {
+            class,
+            radius,
+            height: radius * rng.gen_range(ratio),
+        }
+    }
+
     /// A random obstacle; `angle` orients logs and berms.
     fn draw(rng: &mut ChaCha8Rng, angle: f32) -> Obstacle {
         let u: f32 = rng.gen();
         if u < 0.38 {
             // Log-uniform sizes: many small rocks, a few large ones.
             let radius = 0.15 * 8.0f32.powf(rng.gen::<f32>());
-            Obstacle::Dome {
-                class: Class::Rock,
-                radius,
-                height: radius * rng.gen_range(0.5..0.9),
-            }
+            Obstacle::dome(rng, Class::Rock, radius, 0.5..0.9)
         } else if u < 0.70 {
             let radius = rng.gen_range(0.5..1.4);
-            Obstacle::Dome {
-                class: Class::Bush,
-                radius,
-                height: radius * rng.gen_range(0.7..1.1),
-            }
+            Obstacle::dome(rng, Class::Bush, radius, 0.7..1.1)
         } else if u < 0.85 {
             Obstacle::Log {
                 angle,
@@ -111,18 +113,10 @@ impl Obstacle {
         let u: f32 = rng.gen();
         if u < 0.4 {
             let radius = rng.gen_range(0.45..1.0);
-            Obstacle::Dome {
-                class: Class::Rock,
-                radius,
-                height: radius * rng.gen_range(0.6..0.9),
-            }
+            Obstacle::dome(rng, Class::Rock, radius, 0.6..0.9)
         } else if u < 0.75 {
             let radius = rng.gen_range(0.6..1.2);
-            Obstacle::Dome {
-                class: Class::Bush,
-                radius,
-                height: radius * rng.gen_range(0.8..1.1),
-            }
+            Obstacle::dome(rng, Class::Bush, radius, 0.8..1.1)
         } else {
             Obstacle::Log {
                 angle: heading + std::f32::consts::FRAC_PI_2 + rng.gen_range(-0.4..0.4),

@@ -51,6 +51,15 @@ impl ExtrasWriter {
         out.join("world").join(set)
     }
 
+    /// The class image of frame `stem` of the set `set` under `out`.
+    pub fn class_image(out: &Path, set: &str, stem: &str) -> PathBuf {
+        Self::class_image_in(&Self::dir(out, set), stem)
+    }
+
+    fn class_image_in(dir: &Path, stem: &str) -> PathBuf {
+        dir.join("class").join(format!("{stem}.png"))
+    }
+
     /// Create [`ExtrasWriter::dir`] and its sub-folders.
     pub fn create(
         out: &Path,
@@ -97,12 +106,7 @@ impl ExtrasWriter {
                 .join(format!("{stem}.png"));
             write_gray_png(&path, img, w, h)?;
         }
-        write_gray_png(
-            &self.dir.join("class").join(format!("{stem}.png")),
-            &render.class,
-            w,
-            h,
-        )?;
+        write_gray_png(&Self::class_image_in(&self.dir, stem), &render.class, w, h)?;
         let normals: Vec<u8> = render
             .normal
             .iter()
