@@ -113,3 +113,75 @@ fn rellis_loader_reads_the_world() {
         .is_some_and(|f| f.iter().any(|v| *v > 0)));
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn an_orfd_split_holds_drives_on_several_maps() {
+    // Drive 0 on map 1 and drive 1 on map 2 into one training split, and each map's drive alone.
+    let [merged, alone_1, alone_2] = ["drives", "drive-alone-1", "drive-alone-2"].map(temp_dir);
+    let drive = |seed: u64, drive: usize| GenerateConfig {
+        seed,
+        drive,
+        ..small(Layout::Orfd, 12)
+    };
+    generate(&drive(1, 0), &merged, &|_| {}).unwrap();
+    generate(&drive(2, 1), &merged, &|_| {}).unwrap();
+    generate(&drive(1, 0), &alone_1, &|_| {}).unwrap();
+    generate(&drive(2, 0), &alone_2, &|_| {}).unwrap();
+
+    let open = |root: &PathBuf| {
+        let data = DataConfig {
+            root: root.clone(),
+            height: 90,
+            width: 160,
+            footprint_heights: FootprintHeights::Poses,
+            ..DataConfig::default()
+        };
+        match Source::open(&data, "training", false).unwrap() {
+            Source::Orfd(ds) => ds,
+            _ => panic!("an ORFD source"),
+        }
+    };
+    let (both, one_1, one_2) = (open(&merged), open(&alone_1), open(&alone_2));
+    assert_eq!((both.len(), one_1.len(), one_2.len()), (24, 12, 12));
+    assert!(
+        both.report().problems.is_empty(),
+        "{:?}",
+        both.report().problems
+    );
+    // Each drive's frames keep their own poses: every footprint of the split of two drives is
+    // the one its drive gives alone (the last frames of drive 0 do not reach into drive 1).
+    let footprint = |ds: &OrfdDataset, i| ds.footprint(i).unwrap().map(|m| m.data);
+    let mut compared = 0;
+    for i in 0..12 {
+        assert_eq!(
+            footprint(&both, i),
+            footprint(&one_1, i),
+            "frame {i} of drive 0"
+        );
+        assert_eq!(
+            footprint(&both, 12 + i),
+            footprint(&one_2, i),
+            "frame {i} of drive 1"
+        );
+        compared +=
+            footprint(&both, i).is_some() as usize + footprint(&both, 12 + i).is_some() as usize;
+    }
+    assert!(compared >= 12, "only {compared} frames have a footprint");
+    // Drive 1's own files sit in drive1/, drive 0's at the top, the frames' images side by side.
+    let extras = merged.join("world").join("training");
+    for dir in [extras.clone(), extras.join("drive1")] {
+        assert!(dir.join("driven_path.csv").is_file() && dir.join("costmap/meta.json").is_file());
+    }
+    let classes = std::fs::read_dir(extras.join("class")).unwrap().count();
+    assert_eq!(classes, 24);
+
+    let rellis = GenerateConfig {
+        drive: 1,
+        ..small(Layout::Rellis, 2)
+    };
+    let err = generate(&rellis, &temp_dir("drive-rellis"), &|_| {}).unwrap_err();
+    assert!(err.to_string().contains("drive"), "{err}");
+    for dir in [merged, alone_1, alone_2] {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

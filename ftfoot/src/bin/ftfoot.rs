@@ -118,6 +118,10 @@ struct GenerateArgs {
     /// ORFD split folder to write (training, validation or testing).
     #[arg(long, default_value = "training")]
     split: String,
+    /// Which drive of the ORFD split this is: a split may hold drives on several maps, one
+    /// call (and seed) each, numbered from 0; their frames' time stamps never meet.
+    #[arg(long, default_value_t = 0)]
+    drive: usize,
 }
 
 #[derive(Args)]
@@ -155,6 +159,7 @@ fn generate_config(a: &GenerateArgs) -> GenerateConfig {
     };
     cfg.world.size_m = a.size;
     cfg.split = a.split.clone();
+    cfg.drive = a.drive;
     let preset = match a.camera {
         CameraArg::Orfd => CameraConfig::orfd_like(640, 360),
         CameraArg::Rellis => CameraConfig::rellis(),

@@ -20,7 +20,10 @@
 //! world/<set>/driven_path.csv                         frame, x, y, z, yaw (world frame), col, row (cost map)
 //! ```
 //! `<stem>` is the image file's stem in the chosen layout (RELLIS `frame000012-…`, ORFD
-//! time stamp). The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
+//! time stamp). An ORFD split of several drives (`generate --drive k`, each on its own map)
+//! keeps every drive's frame images side by side (their stamps differ) and drive k's own files
+//! (`generate.json`, `summary.json`, `costmap/`, `driven_path.csv`) in `world/<set>/drive<k>/`
+//! for k > 0; drive 0's are where a split of one drive has them. The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
 
 use crate::formats::cost_map::CostMapMeta;
 use crate::formats::depth_png::write_depth_png;
@@ -41,6 +44,8 @@ pub const README: &str = include_str!("extras_readme.md");
 /// Writes one set's extras folder.
 pub struct ExtrasWriter {
     dir: PathBuf,
+    /// Where this drive's own files go: `dir` for drive 0, `dir/drive<k>` for drive k.
+    drive_dir: PathBuf,
     platforms: Vec<PlatformKind>,
     write_depth: bool,
 }
@@ -60,34 +65,46 @@ impl ExtrasWriter {
         dir.join("class").join(format!("{stem}.png"))
     }
 
-    /// Create [`ExtrasWriter::dir`] and its sub-folders.
+    /// The folder of drive `drive`'s own files in the set's extras folder `dir`.
+    fn drive_dir(dir: &Path, drive: usize) -> PathBuf {
+        match drive {
+            0 => dir.to_path_buf(),
+            k => dir.join(format!("drive{k}")),
+        }
+    }
+
+    /// Create [`ExtrasWriter::dir`] and its sub-folders for drive `drive` of the set.
     pub fn create(
         out: &Path,
         set: &str,
+        drive: usize,
         platforms: &[PlatformKind],
         write_depth: bool,
     ) -> Result<Self, WorldError> {
         let dir = Self::dir(out, set);
+        let drive_dir = Self::drive_dir(&dir, drive);
         for p in platforms {
             create_dir(&dir.join("traversability").join(p.name()))?;
         }
-        for sub in ["class", "normal", "costmap"] {
+        for sub in ["class", "normal"] {
             create_dir(&dir.join(sub))?;
         }
+        create_dir(&drive_dir.join("costmap"))?;
         if write_depth {
             create_dir(&dir.join("depth"))?;
         }
         write_file(&dir.join("README.md"), README.as_bytes())?;
         Ok(ExtrasWriter {
             dir,
+            drive_dir,
             platforms: platforms.to_vec(),
             write_depth,
         })
     }
 
-    /// Path of a file inside the extras folder.
+    /// Path of one of this drive's own files.
     pub fn path(&self, name: &str) -> PathBuf {
-        self.dir.join(name)
+        self.drive_dir.join(name)
     }
 
     /// Per-frame extras; `trav` holds one traversability image per platform, same order.
@@ -147,7 +164,7 @@ impl ExtrasWriter {
         for t in travs {
             let bytes: Vec<u8> = t.cost.iter().map(|&c| (c * 255.0).round() as u8).collect();
             let name = format!("{}.png", t.platform.kind.name());
-            write_gray_png(&self.dir.join("costmap").join(&name), &bytes, nx, ny)?;
+            write_gray_png(&self.drive_dir.join("costmap").join(&name), &bytes, nx, ny)?;
             files.push(name);
         }
         let (lo, _) = g.range();
@@ -156,7 +173,12 @@ impl ExtrasWriter {
             .iter()
             .map(|&h| ((h - lo) * 1000.0).round().clamp(0.0, 65535.0) as u16)
             .collect();
-        write_gray16_png(&self.dir.join("costmap").join("height.png"), &mm, nx, ny)?;
+        write_gray16_png(
+            &self.drive_dir.join("costmap").join("height.png"),
+            &mm,
+            nx,
+            ny,
+        )?;
         let meta = CostMapMeta {
             cell_m: g.cell as f64,
             cols: g.nx,
@@ -169,7 +191,7 @@ impl ExtrasWriter {
             height_offset_m: Some(lo as f64),
             cost_maps: files,
         };
-        Ok(meta.write(&self.dir.join("costmap").join("meta.json"))?)
+        Ok(meta.write(&self.drive_dir.join("costmap").join("meta.json"))?)
     }
 
     /// The driven path as CSV, one row per frame.
@@ -191,7 +213,7 @@ impl ExtrasWriter {
             ));
         }
         Ok(write_file(
-            &self.dir.join("driven_path.csv"),
+            &self.drive_dir.join("driven_path.csv"),
             text.as_bytes(),
         )?)
     }

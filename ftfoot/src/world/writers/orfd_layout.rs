@@ -10,7 +10,10 @@
 //! <out>/Final_Dataset/<split>/lidar_data/<ts>.bin          f32 x y z intensity ring, returns only
 //! <out>/ORFD-custom/<split>/pose/pose_<ts[..8]>.csv        LiDAR pose per frame, 16 floats (4x4)
 //! ```
-//! `<ts>` is a 13-digit millisecond time stamp, 100 ms apart. ORFD has no poses; the pose files
+//! `<ts>` is a 13-digit millisecond time stamp, 100 ms apart. A split may hold several drives
+//! (on several maps, as ORFD's splits hold several scenes): drive k's stamps start 10^6 ms
+//! after drive k-1's, so up to 10 000 frames per drive never share a stamp or a pose file with
+//! another drive's. ORFD has no poses; the pose files
 //! follow the reference's `ORFD-custom` convention (one file per 8-digit time-stamp prefix,
 //! line i = the i-th frame of that prefix in time order).
 //!
@@ -36,6 +39,10 @@ use std::path::{Path, PathBuf};
 
 /// First frame's time stamp; a multiple of 100 s so 1000 frames share one sequence key.
 const START_MS: u64 = 1_700_000_000_000;
+/// Time between the first stamps of two drives of one split (1000 s).
+const DRIVE_STRIDE_MS: u64 = 1_000_000;
+/// The most frames a drive may have so that its stamps stay below the next drive's.
+pub const MAX_FRAMES_PER_DRIVE: usize = (DRIVE_STRIDE_MS / 100) as usize;
 
 /// Maps LiDAR-frame coordinates (x forward, y left, z up) to ORFD's (x left, y forward, z up).
 pub fn to_orfd_frame() -> Matrix4<f64> {
@@ -46,6 +53,7 @@ pub fn to_orfd_frame() -> Matrix4<f64> {
 
 /// Writes one ORFD split.
 pub struct OrfdWriter {
+    first_ms: u64,
     split_dir: PathBuf,
     pose_dir: PathBuf,
     calib: OrfdCalib,
@@ -63,8 +71,8 @@ const FOLDERS: [&str; 6] = [
 ];
 
 impl OrfdWriter {
-    /// Create the split folders.
-    pub fn create(out: &Path, split: &str, rig: &Rig) -> Result<Self, WorldError> {
+    /// Create the split folders for drive `drive` of the split (0 for a split of one drive).
+    pub fn create(out: &Path, split: &str, drive: usize, rig: &Rig) -> Result<Self, WorldError> {
         let split_dir = out.join("Final_Dataset").join(split);
         for f in FOLDERS {
             create_dir(&split_dir.join(f))?;
@@ -72,6 +80,7 @@ impl OrfdWriter {
         let pose_dir = out.join("ORFD-custom").join(split).join("pose");
         create_dir(&pose_dir)?;
         Ok(OrfdWriter {
+            first_ms: START_MS + DRIVE_STRIDE_MS * drive as u64,
             split_dir,
             pose_dir,
             calib: orfd_calib(rig),
@@ -80,9 +89,9 @@ impl OrfdWriter {
         })
     }
 
-    /// Time stamp (file stem) of frame `index`.
-    pub fn stamp(index: usize) -> String {
-        (START_MS + 100 * index as u64).to_string()
+    /// Time stamp (file stem) of frame `index` of this writer's drive.
+    pub fn stamp(&self, index: usize) -> String {
+        (self.first_ms + 100 * index as u64).to_string()
     }
 
     /// Write all files of frame `index`; `gt` is the driving platform's traversability image.
@@ -94,7 +103,7 @@ impl OrfdWriter {
         beams: u32,
         gt: &[u8],
     ) -> Result<(), WorldError> {
-        let ts = Self::stamp(index);
+        let ts = self.stamp(index);
         let (w, h) = (render.width, render.height);
         let d = &self.split_dir;
         write_rgb_png(
@@ -168,7 +177,7 @@ impl OrfdWriter {
         let flip = to_orfd_frame();
         let mut files: Vec<(String, Vec<Matrix4<f64>>)> = Vec::new();
         for (index, pose) in poses.iter().enumerate() {
-            let key = Self::stamp(index)[..8].to_string();
+            let key = self.stamp(index)[..8].to_string();
             // Pose of the ORFD-frame LiDAR: world <- LiDAR <- ORFD frame.
             let m = pose.to_homogeneous().cast::<f64>() * flip;
             if files.last().is_none_or(|(k, _)| *k != key) {
