@@ -142,12 +142,13 @@ fn day_only() -> Vec<Conditions> {
     }]
 }
 
-/// The worlds: ORFD layout, the three splits on three maps (seeds 1, 2, 3).
+/// The worlds: ORFD layout, the three splits on the maps of `worlds::SPLITS`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldSizes {
     pub height: usize,
     pub width: usize,
+    /// Frames of the training split, shared among its drives (one per map).
     pub train_frames: usize,
     pub val_frames: usize,
     pub test_frames: usize,
@@ -165,7 +166,7 @@ impl Default for WorldSizes {
         WorldSizes {
             height: 180,
             width: 320,
-            train_frames: 400,
+            train_frames: 1200,
             val_frames: 133,
             test_frames: 400,
             frame_every: 3,
@@ -358,7 +359,7 @@ impl ExperimentSpec {
     /// variant's, then the seed and (`quick`) the smoke-run limits. The data root and the
     /// output folder are the runner's to set.
     pub fn train_config(&self, v: &VariantSpec, seed: u64, quick: bool) -> Result<TrainConfig> {
-        let mut base = toml::Table::try_from(demo_config(self.sizes(quick)))?;
+        let mut base = toml::Table::try_from(demo_config(self.sizes(quick))?)?;
         overlay(&mut base, self.train.clone());
         overlay(&mut base, v.train.clone());
         let mut cfg = TrainConfig::deserialize(toml::Value::Table(base)).map_err(|e| {
@@ -376,12 +377,14 @@ impl ExperimentSpec {
     }
 }
 
-/// `scripts/demo.sh`'s training settings at `sizes`.
-fn demo_config(sizes: &WorldSizes) -> TrainConfig {
-    let mut cfg = TrainConfig::default();
+/// `scripts/demo.sh`'s training settings at `sizes`: the keys of `scripts/demo.toml` (built
+/// in, so that the experiments train as the demo does) and the flags the script passes.
+fn demo_config(sizes: &WorldSizes) -> Result<TrainConfig> {
+    let mut cfg: TrainConfig = toml::from_str(include_str!("../../../scripts/demo.toml"))
+        .map_err(|e| Error::Config(format!("scripts/demo.toml: {}", e.message())))?;
     cfg.data.height = sizes.height;
     cfg.data.width = sizes.width;
     cfg.data.footprint_heights = crate::data::FootprintHeights::Poses;
     cfg.frame_statistics = true;
-    cfg
+    Ok(cfg)
 }

@@ -1,6 +1,7 @@
 //! The worlds an experiment trains and scores on, generated once into `<out>/worlds/` and
-//! reused: the demo's three splits (training seed 1, validation seed 2, testing seed 3, ORFD
-//! layout, Warthog-driven, day) and a testing world per condition (lighting, fog, platform).
+//! reused: the demo's three splits (training: one drive on each of the maps of seeds 1, 9 and
+//! 10; validation seed 2; testing seed 3; ORFD layout, Warthog-driven, day) and a testing world
+//! per condition (lighting, fog, platform).
 //! A split counts as there once its `<split>.done` marker is written after the generation
 //! returned; a split without one (an interrupted generation) is generated again.
 //!
@@ -19,8 +20,13 @@ use crate::formats::freespace::UNREACHABLE;
 use crate::formats::image::{read_gray, write_gray_png};
 use crate::world::{generate, CameraConfig, GenerateConfig, Layout, Lighting, PlatformKind};
 
-/// The three ORFD splits and the map seed of each.
-pub const SPLITS: [(&str, u64); 3] = [("training", 1), ("validation", 2), ("testing", 3)];
+/// The three ORFD splits and the map seeds of each (one drive per map), as `scripts/demo.sh`
+/// generates them.
+pub const SPLITS: [(&str, &[u64]); 3] = [
+    ("training", &[1, 9, 10]),
+    ("validation", &[2]),
+    ("testing", &[3]),
+];
 
 /// A world root: its folder and what is generated into it.
 pub struct WorldRoot {
@@ -94,7 +100,7 @@ impl WorldRoot {
             std::fs::write(&done, text).map_err(Error::io("write", &done))?;
             return Ok(true);
         }
-        let (seed, frames) = match split {
+        let (seeds, frames) = match split {
             "training" => (SPLITS[0].1, sizes.train_frames),
             "validation" => (SPLITS[1].1, sizes.val_frames),
             "testing" => (SPLITS[2].1, sizes.test_frames),
@@ -102,19 +108,29 @@ impl WorldRoot {
         };
         for partial in [
             self.dir.join("Final_Dataset").join(split),
+            self.dir.join("ORFD-custom").join(split),
             self.dir.join("world").join(split),
         ] {
             if partial.exists() {
                 std::fs::remove_dir_all(&partial).map_err(Error::io("remove", &partial))?;
             }
         }
-        let cfg = self.generate_config(split, seed, frames, sizes);
-        eprintln!(
-            "generating {} {split} (seed {seed}, {frames} frames)",
-            self.dir.display()
-        );
-        generate(&cfg, &self.dir, &|_| {})?;
-        let text = serde_json::to_string_pretty(&cfg)?;
+        // The split's frames shared among its drives.
+        let per_drive = frames.div_ceil(seeds.len());
+        let mut configs = Vec::new();
+        for (drive, &seed) in seeds.iter().enumerate() {
+            let cfg = GenerateConfig {
+                drive,
+                ..self.generate_config(split, seed, per_drive, sizes)
+            };
+            eprintln!(
+                "generating {} {split} drive {drive} (seed {seed}, {per_drive} frames)",
+                self.dir.display()
+            );
+            generate(&cfg, &self.dir, &|_| {})?;
+            configs.push(cfg);
+        }
+        let text = serde_json::to_string_pretty(&configs)?;
         std::fs::write(&done, text).map_err(Error::io("write", &done))?;
         Ok(true)
     }
