@@ -148,7 +148,7 @@ fn day_only() -> Vec<Conditions> {
 pub struct WorldSizes {
     pub height: usize,
     pub width: usize,
-    /// Frames of the training split, shared among its drives (one per map).
+    /// Frames of each drive of the training split (one drive per map).
     pub train_frames: usize,
     pub val_frames: usize,
     pub test_frames: usize,
@@ -166,7 +166,7 @@ impl Default for WorldSizes {
         WorldSizes {
             height: 180,
             width: 320,
-            train_frames: 1200,
+            train_frames: 400,
             val_frames: 133,
             test_frames: 400,
             frame_every: 3,

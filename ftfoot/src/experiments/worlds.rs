@@ -115,16 +115,14 @@ impl WorldRoot {
                 std::fs::remove_dir_all(&partial).map_err(Error::io("remove", &partial))?;
             }
         }
-        // The split's frames shared among its drives.
-        let per_drive = frames.div_ceil(seeds.len());
         let mut configs = Vec::new();
         for (drive, &seed) in seeds.iter().enumerate() {
             let cfg = GenerateConfig {
                 drive,
-                ..self.generate_config(split, seed, per_drive, sizes)
+                ..self.generate_config(split, seed, frames, sizes)
             };
             eprintln!(
-                "generating {} {split} drive {drive} (seed {seed}, {per_drive} frames)",
+                "generating {} {split} drive {drive} (seed {seed}, {frames} frames)",
                 self.dir.display()
             );
             generate(&cfg, &self.dir, &|_| {})?;
