@@ -1,7 +1,7 @@
 //! The loaders read what the procedural world writes, and footprints computed by the loader
 //! from the world's poses land where the world's ground truth says the platform can drive.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use ftfoot::data::{
     DataConfig, FootprintHeights, FrameSource, OrfdConfig, OrfdDataset, RellisConfig,
@@ -11,6 +11,21 @@ use ftfoot::world::{generate, GenerateConfig, Layout};
 
 fn small(layout: Layout, frames: usize) -> GenerateConfig {
     GenerateConfig::small(layout, frames, 3, 80.0)
+}
+
+/// The ORFD training split under `root` at 90x160, footprints 1.25 m below each future pose.
+fn training_below_poses(root: &Path) -> OrfdDataset {
+    let data = DataConfig {
+        root: root.to_path_buf(),
+        height: 90,
+        width: 160,
+        footprint_heights: FootprintHeights::Poses,
+        ..DataConfig::default()
+    };
+    match Source::open(&data, "training", false).unwrap() {
+        Source::Orfd(ds) => ds,
+        _ => panic!("an ORFD source"),
+    }
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -69,17 +84,7 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
         on_ground as f64 / foot as f64
     };
     let flat = on_traversable(&ds);
-    let data = DataConfig {
-        root: out.clone(),
-        height: 90,
-        width: 160,
-        footprint_heights: FootprintHeights::Poses,
-        ..DataConfig::default()
-    };
-    let Source::Orfd(below_poses) = Source::open(&data, "training", false).unwrap() else {
-        panic!("an ORFD source");
-    };
-    let poses = on_traversable(&below_poses);
+    let poses = on_traversable(&training_below_poses(&out));
     assert!(
         flat >= 0.6 && poses >= 0.95 && poses >= flat,
         "traversable footprint pixels: {:.1}% flat, {:.1}% below the poses",
@@ -128,20 +133,7 @@ fn an_orfd_split_holds_drives_on_several_maps() {
     generate(&drive(1, 0), &alone_1, &|_| {}).unwrap();
     generate(&drive(2, 0), &alone_2, &|_| {}).unwrap();
 
-    let open = |root: &PathBuf| {
-        let data = DataConfig {
-            root: root.clone(),
-            height: 90,
-            width: 160,
-            footprint_heights: FootprintHeights::Poses,
-            ..DataConfig::default()
-        };
-        match Source::open(&data, "training", false).unwrap() {
-            Source::Orfd(ds) => ds,
-            _ => panic!("an ORFD source"),
-        }
-    };
-    let (both, one_1, one_2) = (open(&merged), open(&alone_1), open(&alone_2));
+    let [both, one_1, one_2] = [&merged, &alone_1, &alone_2].map(|r| training_below_poses(r));
     assert_eq!((both.len(), one_1.len(), one_2.len()), (24, 12, 12));
     assert!(
         both.report().problems.is_empty(),

@@ -250,7 +250,11 @@ fn validate(cfg: &GenerateConfig) -> Result<(), WorldError> {
     if cfg.layout == Layout::Orfd && cfg.frames > MAX_FRAMES_PER_DRIVE {
         return bad(
             "frames",
-            format!("{}: an ORFD drive holds at most {MAX_FRAMES_PER_DRIVE} (its time stamps would reach the next drive's)", cfg.frames),
+            format!(
+                "{}: an ORFD drive holds at most {MAX_FRAMES_PER_DRIVE} frames (its time stamps \
+                 would reach the next drive's)",
+                cfg.frames
+            ),
         );
     }
     Ok(())

@@ -23,7 +23,8 @@
 //! time stamp). An ORFD split of several drives (`generate --drive k`, each on its own map)
 //! keeps every drive's frame images side by side (their stamps differ) and drive k's own files
 //! (`generate.json`, `summary.json`, `costmap/`, `driven_path.csv`) in `world/<set>/drive<k>/`
-//! for k > 0; drive 0's are where a split of one drive has them. The world frame is x east, y north, z up; RELLIS `poses.txt` is in it.
+//! for k > 0; drive 0's are where a split of one drive has them. The world frame is x east,
+//! y north, z up; RELLIS `poses.txt` is in it.
 
 use crate::formats::cost_map::CostMapMeta;
 use crate::formats::depth_png::write_depth_png;
@@ -164,7 +165,7 @@ impl ExtrasWriter {
         for t in travs {
             let bytes: Vec<u8> = t.cost.iter().map(|&c| (c * 255.0).round() as u8).collect();
             let name = format!("{}.png", t.platform.kind.name());
-            write_gray_png(&self.drive_dir.join("costmap").join(&name), &bytes, nx, ny)?;
+            write_gray_png(&self.path("costmap").join(&name), &bytes, nx, ny)?;
             files.push(name);
         }
         let (lo, _) = g.range();
@@ -173,12 +174,7 @@ impl ExtrasWriter {
             .iter()
             .map(|&h| ((h - lo) * 1000.0).round().clamp(0.0, 65535.0) as u16)
             .collect();
-        write_gray16_png(
-            &self.drive_dir.join("costmap").join("height.png"),
-            &mm,
-            nx,
-            ny,
-        )?;
+        write_gray16_png(&self.path("costmap").join("height.png"), &mm, nx, ny)?;
         let meta = CostMapMeta {
             cell_m: g.cell as f64,
             cols: g.nx,
@@ -191,7 +187,7 @@ impl ExtrasWriter {
             height_offset_m: Some(lo as f64),
             cost_maps: files,
         };
-        Ok(meta.write(&self.drive_dir.join("costmap").join("meta.json"))?)
+        Ok(meta.write(&self.path("costmap").join("meta.json"))?)
     }
 
     /// The driven path as CSV, one row per frame.
