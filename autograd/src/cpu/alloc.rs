@@ -6,6 +6,12 @@
 //! the cost of writing the memory. Keeping freed blocks of at least 64 KiB in a bounded cache
 //! and handing them out again for requests of the same (rounded) size removes that cost.
 //!
+//! The cache never raises the process's peak: a request it cannot serve first gives back to the
+//! system the oldest cached blocks, as many bytes as needed to keep large blocks in use plus
+//! cached within the most that were ever in use at once. Without that rule, blocks of one size
+//! waiting for reuse while a step allocated others raised the peak of a 360x640 training step
+//! from 774 to 1092 MiB.
+//!
 //! Libraries cannot choose the allocator; binaries opt in:
 //! ```no_run
 //! #[global_allocator]
@@ -43,7 +49,11 @@ const EMPTY: Slot = Slot {
 
 struct Cache {
     slots: [Slot; SLOTS],
+    /// Bytes held for reuse.
     bytes: usize,
+    /// Bytes of large blocks handed out and not yet freed, and the most there ever were.
+    live: usize,
+    high: usize,
     clock: u64,
 }
 
@@ -60,6 +70,8 @@ impl RecyclingAlloc {
             cache: Mutex::new(Cache {
                 slots: [EMPTY; SLOTS],
                 bytes: 0,
+                live: 0,
+                high: 0,
                 clock: 0,
             }),
         }
@@ -97,7 +109,60 @@ impl RecyclingAlloc {
             .position(|s| s.ptr != 0 && s.size == layout.size() && s.align == layout.align())?;
         let slot = std::mem::replace(&mut c.slots[i], EMPTY);
         c.bytes -= slot.size;
+        c.live += slot.size;
+        c.high = c.high.max(c.live);
         Some(slot.ptr as *mut u8)
+    }
+
+    /// Counts a block of `size` bytes as in use, first removing the oldest cached blocks until
+    /// in-use plus cached bytes stay within the high-water mark (or `out` is full); fills `out`
+    /// with them (the caller gives them back to the system) and returns how many, and whether
+    /// enough were removed.
+    fn make_room(&self, size: usize, out: &mut [Slot; 8]) -> (usize, bool) {
+        let mut c = self.lock();
+        let bound = c.high.max(c.live + size);
+        let mut n = 0;
+        while c.live + c.bytes + size > bound && n < out.len() {
+            let Some(oldest) = (0..SLOTS)
+                .filter(|&i| c.slots[i].ptr != 0)
+                .min_by_key(|&i| c.slots[i].stamp)
+            else {
+                break;
+            };
+            out[n] = std::mem::replace(&mut c.slots[oldest], EMPTY);
+            c.bytes -= out[n].size;
+            n += 1;
+        }
+        let done = c.live + c.bytes + size <= bound || c.bytes == 0;
+        if done {
+            c.live += size;
+            c.high = bound;
+        }
+        (n, done)
+    }
+
+    /// A block of this rounded layout from the system, after making room for it in the cache's
+    /// bound on the peak (see the module's comment).
+    unsafe fn fresh(&self, layout: Layout, zeroed: bool) -> *mut u8 {
+        let mut evicted = [EMPTY; 8];
+        loop {
+            let (n, done) = self.make_room(layout.size(), &mut evicted);
+            for s in &evicted[..n] {
+                // SAFETY: each cached block was allocated from `System` with this layout.
+                System.dealloc(
+                    s.ptr as *mut u8,
+                    Layout::from_size_align_unchecked(s.size, s.align),
+                );
+            }
+            if done {
+                break;
+            }
+        }
+        if zeroed {
+            System.alloc_zeroed(layout)
+        } else {
+            System.alloc(layout)
+        }
     }
 
     /// Caches a block of this rounded layout, evicting the oldest blocks if needed; fills
@@ -105,12 +170,13 @@ impl RecyclingAlloc {
     /// one when it cannot be kept) and returns how many.
     fn put(&self, ptr: *mut u8, layout: Layout, out: &mut [Slot; 8]) -> usize {
         let limit = self.limit.load(Ordering::Relaxed);
+        let mut c = self.lock();
+        c.live -= layout.size();
         if layout.size() > limit {
             out[0] = slot_of(ptr, layout, 0);
             return 1;
         }
         let mut n = 0;
-        let mut c = self.lock();
         while n < out.len() - 1 {
             let free = c.slots.iter().position(|s| s.ptr == 0);
             if let (Some(free), true) = (free, c.bytes + layout.size() <= limit) {
@@ -152,7 +218,8 @@ unsafe impl GlobalAlloc for RecyclingAlloc {
             return System.alloc(layout);
         }
         let layout = Self::rounded(layout);
-        self.take(layout).unwrap_or_else(|| System.alloc(layout))
+        self.take(layout)
+            .unwrap_or_else(|| self.fresh(layout, false))
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
@@ -166,7 +233,7 @@ unsafe impl GlobalAlloc for RecyclingAlloc {
                 std::ptr::write_bytes(ptr, 0, layout.size());
                 ptr
             }
-            None => System.alloc_zeroed(rounded),
+            None => self.fresh(rounded, true),
         }
     }
 
@@ -245,6 +312,29 @@ mod tests {
             let q = a.alloc(l);
             assert!(q == ps[2] || q == ps[3], "an old block was kept");
             a.dealloc(q, l);
+        }
+    }
+
+    #[test]
+    fn a_request_the_cache_cannot_serve_keeps_in_use_plus_cached_within_the_high_water_mark() {
+        let a = RecyclingAlloc::new(64 << 20);
+        let small = Layout::from_size_align(1 << 20, 8).unwrap();
+        let big = Layout::from_size_align(3 << 20, 8).unwrap();
+        unsafe {
+            let ps: Vec<*mut u8> = (0..4).map(|_| a.alloc(small)).collect();
+            for &p in &ps {
+                a.dealloc(p, small);
+            }
+            assert_eq!(a.cached_bytes(), 4 << 20);
+            // 4 MiB were in use at most; 3 MiB that no cached block fits leave room for one
+            // cached 1 MiB block: the three oldest go back.
+            let q = a.alloc(big);
+            assert_eq!(a.cached_bytes(), 1 << 20);
+            let r = a.alloc(small);
+            assert_eq!(r, ps[3], "the newest block was kept");
+            assert_eq!(a.cached_bytes(), 0);
+            a.dealloc(q, big);
+            a.dealloc(r, small);
         }
     }
 
