@@ -56,6 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         normals: &normals,
         footprint: &footprint,
         entropy_weight: None,
+        ce_negative: LossWeights::RELLIS.ce_negative,
     };
     let weights = LossWeights::RELLIS;
     let tape = Tape::<f64>::new();

@@ -141,6 +141,7 @@ fn check_variant(dir: &Path, variant: Variant, cmp: &mut Comparison) -> Fallible
         normals: io.get("input.normals")?,
         footprint: io.get("input.footprint")?,
         entropy_weight: None,
+        ce_negative: ftfoot::loss::NEGATIVE_RATIO,
     };
     let config = ModelConfig {
         variant,

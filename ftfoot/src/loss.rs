@@ -3,7 +3,8 @@
 
 use autograd::{Float, Result, Tensor};
 
-/// Weights of the total loss `ss * L_ss + se * L_se + ce * L_ce + sn * L_sn`.
+/// Weights of the total loss `ss * L_ss + se * L_se + ce * L_ce + sn * L_sn`, and of the
+/// unlabeled pixels inside L_ce.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LossWeights {
@@ -11,6 +12,9 @@ pub struct LossWeights {
     pub se: f64,
     pub ce: f64,
     pub sn: f64,
+    /// L_ce = mean CE over the footprint + `ce_negative` x mean CE over the other pixels (the
+    /// reference's SegLoss ratio, [`NEGATIVE_RATIO`]).
+    pub ce_negative: f64,
 }
 
 impl LossWeights {
@@ -20,6 +24,7 @@ impl LossWeights {
         se: 1.0,
         ce: 5.0,
         sn: 1.0,
+        ce_negative: NEGATIVE_RATIO,
     };
     /// The reference's ORFD configuration (all terms weighted 1).
     pub const ORFD: LossWeights = LossWeights {
@@ -27,6 +32,7 @@ impl LossWeights {
         se: 1.0,
         ce: 1.0,
         sn: 1.0,
+        ce_negative: NEGATIVE_RATIO,
     };
 }
 
@@ -37,7 +43,7 @@ impl Default for LossWeights {
     }
 }
 
-/// Weight of the unlabeled (negative) pixels in the footprint cross-entropy.
+/// The reference's weight of the unlabeled (negative) pixels in the footprint cross-entropy.
 pub const NEGATIVE_RATIO: f64 = 0.1;
 
 /// L_sn: per image, the RMSE over valid elements (target > -1), then the mean over the batch.
@@ -57,11 +63,12 @@ pub fn surface_normal_rmse<T: Float>(pred: &Tensor<T>, target: &Tensor<T>) -> Re
 }
 
 /// L_ce: 2-class cross-entropy of `logits` (B, 2, H, W) against the footprint `label`
-/// (B, H, W) in {0, 1}: mean over footprint pixels + 0.1 x mean over the rest; a term whose
-/// pixel set is empty is 0.
+/// (B, H, W) in {0, 1}: mean over footprint pixels + `negative` x mean over the rest (the
+/// reference: [`NEGATIVE_RATIO`]); a term whose pixel set is empty is 0.
 pub fn footprint_cross_entropy<T: Float>(
     logits: &Tensor<T>,
     label: &Tensor<T>,
+    negative: f64,
 ) -> Result<Tensor<T>> {
     let log_p = logits.log_softmax(1)?;
     let (b, h, w) = (label.shape()[0], label.shape()[1], label.shape()[2]);
@@ -76,7 +83,7 @@ pub fn footprint_cross_entropy<T: Float>(
         }
         ce.mul(m)?.sum()?.mul_scalar(1.0 / n as f64)
     };
-    mean_over(&ce_pos, &pos)?.add(&mean_over(&ce_neg, &neg)?.mul_scalar(NEGATIVE_RATIO)?)
+    mean_over(&ce_pos, &pos)?.add(&mean_over(&ce_neg, &neg)?.mul_scalar(negative)?)
 }
 
 /// L_se: the mean entropy of the 2-class prediction, weighted per pixel by `weight` (B, H, W)

@@ -148,7 +148,7 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
     let base = world("config");
     let out = base.join("run");
     let config = base.join("c.toml");
-    let cases: [(&str, &[&str]); 7] = [
+    let cases: [(&str, &[&str]); 8] = [
         (
             "[data]\nskip_bad_frame = true\n",
             &[
@@ -159,6 +159,10 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
         ),
         ("epoch = 3\n", &["c.toml", "did you mean `epochs`?"]),
         ("[loss]\nce = -1.0\n", &["loss.ce", "-1"]),
+        (
+            "[loss]\nce_negative = -0.1\n",
+            &["loss.ce_negative", "-0.1"],
+        ),
         ("[optim]\ngamma = -0.5\n", &["optim.gamma", "-0.5"]),
         (
             "time_budget_minutes = nan\n",

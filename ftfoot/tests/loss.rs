@@ -1,7 +1,9 @@
 //! The training losses: values against direct formulas and f64 gradchecks.
 
 use autograd::{gradcheck, GradcheckOptions, Tensor};
-use ftfoot::loss::{consistency, entropy, footprint_cross_entropy, surface_normal_rmse};
+use ftfoot::loss::{
+    consistency, entropy, footprint_cross_entropy, surface_normal_rmse, NEGATIVE_RATIO,
+};
 
 fn check(f: impl Fn(&[Tensor<f64>]) -> autograd::Result<Tensor<f64>>, xs: &[Tensor<f64>]) {
     gradcheck(f, xs, GradcheckOptions::default())
@@ -49,7 +51,7 @@ fn normal_rmse_is_per_image_over_valid_elements() {
 fn footprint_ce_weights_negatives_by_a_tenth() {
     let logits = Tensor::<f64>::uniform(&[1, 2, 3, 4], -2.0, 2.0, 3);
     let label = footprint(1, 3, 4);
-    let got = footprint_cross_entropy(&logits, &label)
+    let got = footprint_cross_entropy(&logits, &label, NEGATIVE_RATIO)
         .unwrap()
         .item()
         .unwrap();
@@ -67,14 +69,34 @@ fn footprint_ce_weights_negatives_by_a_tenth() {
     }
     let want = pos / np + 0.1 * neg / nn;
     assert!((got - want).abs() < 1e-12, "{got} vs {want}");
-    check(|x| footprint_cross_entropy(&x[0], &label), &[logits]);
+    check(
+        |x| footprint_cross_entropy(&x[0], &label, NEGATIVE_RATIO),
+        &[logits],
+    );
+}
+
+#[test]
+fn footprint_ce_weights_negatives_by_the_given_ratio() {
+    let logits = Tensor::<f64>::uniform(&[1, 2, 3, 4], -2.0, 2.0, 5);
+    let label = footprint(1, 3, 4);
+    let ce = |r: f64| {
+        footprint_cross_entropy(&logits, &label, r)
+            .unwrap()
+            .item()
+            .unwrap()
+    };
+    // Linear in the ratio: ce(r) = pos + r * neg.
+    let (pos, neg) = (ce(0.0), ce(1.0) - ce(0.0));
+    assert!(neg > 0.0);
+    assert!((ce(0.3) - (pos + 0.3 * neg)).abs() < 1e-12);
+    check(|x| footprint_cross_entropy(&x[0], &label, 0.7), &[logits]);
 }
 
 #[test]
 fn footprint_ce_without_footprint_pixels_is_the_negative_term_only() {
     let logits = Tensor::<f64>::uniform(&[1, 2, 2, 2], -2.0, 2.0, 4);
     let label = Tensor::<f64>::zeros(&[1, 2, 2]);
-    let got = footprint_cross_entropy(&logits, &label)
+    let got = footprint_cross_entropy(&logits, &label, NEGATIVE_RATIO)
         .unwrap()
         .item()
         .unwrap();

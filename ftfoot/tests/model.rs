@@ -146,6 +146,7 @@ fn whole_model_gradients_are_exact_in_f64() {
             normals: &normals,
             footprint: &footprint,
             entropy_weight: None,
+            ce_negative: weights.ce_negative,
         };
         let (terms, _) = step_losses(&model, tape, &input, Transform::Flip).unwrap();
         terms.total(&weights).unwrap()

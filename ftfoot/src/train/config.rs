@@ -189,6 +189,7 @@ impl TrainConfig {
             ("loss.se", l.se),
             ("loss.ce", l.ce),
             ("loss.sn", l.sn),
+            ("loss.ce_negative", l.ce_negative),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

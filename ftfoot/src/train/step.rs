@@ -115,6 +115,8 @@ pub struct StepInput<'a, T: Float> {
     pub footprint: &'a Tensor<T>,
     /// (B, H, W) per-pixel entropy weights (superpixel boundaries), or uniform.
     pub entropy_weight: Option<&'a Tensor<T>>,
+    /// Weight of L_ce's pixels off the footprint (`LossWeights::ce_negative`).
+    pub ce_negative: f64,
 }
 
 /// Both forwards and the four terms; returns the first forward's outputs too.
@@ -137,7 +139,7 @@ pub fn step_losses<T: Float>(
     let terms = LossTerms {
         ss: consistency(&pred, &target)?,
         se: entropy(&pred_up, input.entropy_weight)?,
-        ce: footprint_cross_entropy(&pred_up, input.footprint)?,
+        ce: footprint_cross_entropy(&pred_up, input.footprint, input.ce_negative)?,
         sn: surface_normal_rmse(&sn, input.normals)?,
     };
     Ok((terms, out))

@@ -317,6 +317,7 @@ impl<'a> Trainer<'a> {
             normals: &batch.normals,
             footprint: &batch.ce_target,
             entropy_weight: None,
+            ce_negative: cfg.loss.ce_negative,
         };
         let (terms, _) = step_losses(&self.model, &self.tape, &input, transform)?;
         if let Some(term) = terms.first_non_finite() {

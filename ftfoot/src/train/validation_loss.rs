@@ -79,6 +79,7 @@ pub fn validation_loss(
             normals: &batch.normals,
             footprint: &batch.ce_target,
             entropy_weight: None,
+            ce_negative: cfg.weights.ce_negative,
         };
         let (terms, _) = step_losses(model, &tape, &input, transform)?;
         sums.add(&terms.values(&cfg.weights)?);
