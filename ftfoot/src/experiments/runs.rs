@@ -157,8 +157,17 @@ impl RunDir {
     fn guard(&self, cfg: &TrainConfig) -> Result<()> {
         let path = self.0.join("run.toml");
         let text = toml::to_string_pretty(cfg)?;
+        // Read back through the config type, so that a key added since (with its default)
+        // does not make a finished run another one.
+        let same = |saved: &str| {
+            saved == text
+                || toml::from_str::<TrainConfig>(saved)
+                    .ok()
+                    .and_then(|c| toml::to_string_pretty(&c).ok())
+                    .is_some_and(|t| t == text)
+        };
         match std::fs::read_to_string(&path) {
-            Ok(saved) if saved == text => Ok(()),
+            Ok(saved) if same(&saved) => Ok(()),
             Ok(_) => Err(Error::Config(format!(
                 "{} was started with another config than this variant's: rename the variant, \
                  or remove the folder to start it again",
@@ -231,4 +240,36 @@ pub fn slug(name: &str) -> String {
         }
     }
     out.trim_matches('-').to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_started_before_a_key_was_added_is_the_same_run_and_another_config_is_refused() {
+        let dir = std::env::temp_dir().join(format!("ftfoot-guard-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let run = RunDir(dir.clone());
+        let cfg = TrainConfig::default();
+        run.guard(&cfg).unwrap();
+        // The saved config without a key that has a default (as a run of an older binary
+        // wrote it) is still this config.
+        let path = dir.join("run.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let older: String = text
+            .lines()
+            .filter(|l| !l.starts_with("ce_negative"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(older, text);
+        std::fs::write(&path, older).unwrap();
+        run.guard(&cfg).unwrap();
+        let other = TrainConfig {
+            seed: cfg.seed + 1,
+            ..cfg.clone()
+        };
+        assert!(run.guard(&other).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
