@@ -134,7 +134,7 @@ fn run(args: Args) {
                 normals: &normals,
                 footprint: &footprint,
                 entropy_weight: None,
-                ce_negative: ftfoot::loss::NEGATIVE_RATIO,
+                ce_negative: weights.ce_negative,
             };
             let (terms, _) = step_losses(&model, &tape, &input, transform).expect("forward");
             let total = terms.total(&weights).expect("loss");

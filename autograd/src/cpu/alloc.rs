@@ -57,6 +57,18 @@ struct Cache {
     clock: u64,
 }
 
+impl Cache {
+    /// Removes the oldest cached block, if any.
+    fn pop_oldest(&mut self) -> Option<Slot> {
+        let oldest = (0..SLOTS)
+            .filter(|&i| self.slots[i].ptr != 0)
+            .min_by_key(|&i| self.slots[i].stamp)?;
+        let slot = std::mem::replace(&mut self.slots[oldest], EMPTY);
+        self.bytes -= slot.size;
+        Some(slot)
+    }
+}
+
 /// The system allocator with a cache of freed large blocks of at most `limit` bytes in all.
 pub struct RecyclingAlloc {
     limit: AtomicUsize,
@@ -123,14 +135,10 @@ impl RecyclingAlloc {
         let bound = c.high.max(c.live + size);
         let mut n = 0;
         while c.live + c.bytes + size > bound && n < out.len() {
-            let Some(oldest) = (0..SLOTS)
-                .filter(|&i| c.slots[i].ptr != 0)
-                .min_by_key(|&i| c.slots[i].stamp)
-            else {
+            let Some(oldest) = c.pop_oldest() else {
                 break;
             };
-            out[n] = std::mem::replace(&mut c.slots[oldest], EMPTY);
-            c.bytes -= out[n].size;
+            out[n] = oldest;
             n += 1;
         }
         let done = c.live + c.bytes + size <= bound || c.bytes == 0;
@@ -147,13 +155,8 @@ impl RecyclingAlloc {
         let mut evicted = [EMPTY; 8];
         loop {
             let (n, done) = self.make_room(layout.size(), &mut evicted);
-            for s in &evicted[..n] {
-                // SAFETY: each cached block was allocated from `System` with this layout.
-                System.dealloc(
-                    s.ptr as *mut u8,
-                    Layout::from_size_align_unchecked(s.size, s.align),
-                );
-            }
+            // SAFETY: blocks removed from the cache are owned by nobody else.
+            release(&evicted[..n]);
             if done {
                 break;
             }
@@ -185,18 +188,27 @@ impl RecyclingAlloc {
                 c.bytes += layout.size();
                 return n;
             }
-            let Some(oldest) = (0..SLOTS)
-                .filter(|&i| c.slots[i].ptr != 0)
-                .min_by_key(|&i| c.slots[i].stamp)
-            else {
+            let Some(oldest) = c.pop_oldest() else {
                 break;
             };
-            out[n] = std::mem::replace(&mut c.slots[oldest], EMPTY);
-            c.bytes -= out[n].size;
+            out[n] = oldest;
             n += 1;
         }
         out[n] = slot_of(ptr, layout, 0);
         n + 1
+    }
+}
+
+/// Gives blocks taken out of the cache (or never let in) back to the system.
+///
+/// # Safety
+/// Each slot is a block allocated from `System` with its size and alignment, owned by nobody.
+unsafe fn release(slots: &[Slot]) {
+    for s in slots {
+        System.dealloc(
+            s.ptr as *mut u8,
+            Layout::from_size_align_unchecked(s.size, s.align),
+        );
     }
 }
 
@@ -244,13 +256,8 @@ unsafe impl GlobalAlloc for RecyclingAlloc {
         let layout = Self::rounded(layout);
         let mut evicted = [EMPTY; 8];
         let n = self.put(ptr, layout, &mut evicted);
-        for s in &evicted[..n] {
-            // SAFETY: each evicted block was allocated from `System` with this layout.
-            System.dealloc(
-                s.ptr as *mut u8,
-                Layout::from_size_align_unchecked(s.size, s.align),
-            );
-        }
+        // SAFETY: the caller gave this block up; evicted ones were the cache's alone.
+        release(&evicted[..n]);
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
@@ -276,6 +283,15 @@ unsafe impl GlobalAlloc for RecyclingAlloc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Allocates `n` blocks of `layout`, frees them in order and returns their addresses.
+    unsafe fn allocated_then_freed(a: &RecyclingAlloc, layout: Layout, n: usize) -> Vec<*mut u8> {
+        let ps: Vec<*mut u8> = (0..n).map(|_| a.alloc(layout)).collect();
+        for &p in &ps {
+            a.dealloc(p, layout);
+        }
+        ps
+    }
 
     #[test]
     fn a_freed_large_block_is_handed_out_again_and_small_ones_are_not_cached() {
@@ -303,10 +319,7 @@ mod tests {
         let a = RecyclingAlloc::new(8 << 20);
         let l = Layout::from_size_align(3 << 20, 8).unwrap();
         unsafe {
-            let ps: Vec<*mut u8> = (0..4).map(|_| a.alloc(l)).collect();
-            for &p in &ps {
-                a.dealloc(p, l);
-            }
+            let ps = allocated_then_freed(&a, l, 4);
             // 4 x 3 MiB freed into an 8 MiB cache: the two newest stay.
             assert_eq!(a.cached_bytes(), 6 << 20);
             let q = a.alloc(l);
@@ -321,10 +334,7 @@ mod tests {
         let small = Layout::from_size_align(1 << 20, 8).unwrap();
         let big = Layout::from_size_align(3 << 20, 8).unwrap();
         unsafe {
-            let ps: Vec<*mut u8> = (0..4).map(|_| a.alloc(small)).collect();
-            for &p in &ps {
-                a.dealloc(p, small);
-            }
+            let ps = allocated_then_freed(&a, small, 4);
             assert_eq!(a.cached_bytes(), 4 << 20);
             // 4 MiB were in use at most; 3 MiB that no cached block fits leave room for one
             // cached 1 MiB block: the three oldest go back.

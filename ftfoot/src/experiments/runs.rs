@@ -160,11 +160,10 @@ impl RunDir {
         // Read back through the config type, so that a key added since (with its default)
         // does not make a finished run another one.
         let same = |saved: &str| {
-            saved == text
-                || toml::from_str::<TrainConfig>(saved)
-                    .ok()
-                    .and_then(|c| toml::to_string_pretty(&c).ok())
-                    .is_some_and(|t| t == text)
+            toml::from_str::<TrainConfig>(saved)
+                .ok()
+                .and_then(|c| toml::to_string_pretty(&c).ok())
+                .is_some_and(|t| t == text)
         };
         match std::fs::read_to_string(&path) {
             Ok(saved) if same(&saved) => Ok(()),

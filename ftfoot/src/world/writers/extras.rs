@@ -208,10 +208,7 @@ impl ExtrasWriter {
                 t.x, t.y, t.z
             ));
         }
-        Ok(write_file(
-            &self.drive_dir.join("driven_path.csv"),
-            text.as_bytes(),
-        )?)
+        Ok(write_file(&self.path("driven_path.csv"), text.as_bytes())?)
     }
 }
 
