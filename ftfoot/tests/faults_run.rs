@@ -436,6 +436,38 @@ fn eval_checks_its_arguments_and_its_output_folder_before_scoring() {
         "the output was checked after scoring"
     );
 
+    // A good run scores the ground per band of LiDAR range too.
+    let scored = base.join("scored");
+    succeeds(&ftfoot(&[
+        "eval",
+        "--checkpoint",
+        s(&best),
+        "--out",
+        s(&scored),
+    ]));
+    let scores: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(scored.join("scores.json")).unwrap())
+            .unwrap();
+    let bands = scores["model_by_range"].as_array().unwrap();
+    assert_eq!(bands.len(), 6, "{bands:?}");
+    let pixels = |b: &serde_json::Value| {
+        let c = &b["confusion"];
+        ["true_pos", "false_pos", "true_neg", "false_neg"]
+            .iter()
+            .map(|k| c[*k].as_u64().unwrap())
+            .sum::<u64>()
+    };
+    let ranged: u64 = bands.iter().map(pixels).sum();
+    assert!(ranged > 0, "no pixel with a return was scored");
+    let all: u64 = ["true_pos", "false_pos", "true_neg", "false_neg"]
+        .iter()
+        .map(|k| scores["confusion"][*k].as_u64().unwrap())
+        .sum();
+    assert!(
+        ranged < all,
+        "only pixels with a LiDAR return: {ranged} of {all}"
+    );
+
     // A split whose frames have no ground truth scores nothing: an error, not IoU 0.
     let bare = base.join("bare");
     let gt = base.join("world/Final_Dataset/validation/gt_image");

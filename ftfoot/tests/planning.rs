@@ -9,7 +9,7 @@ use std::process::{Command, Output};
 use indicatif::ProgressBar;
 
 use ftfoot::planning::accumulate::AccumulateConfig;
-use ftfoot::planning::costmap::{agreement, build_maps};
+use ftfoot::planning::costmap::{agreement, agreement_near, build_maps};
 use ftfoot::planning::views::{Method, WorldFrames};
 use ftfoot::planning::world_truth::WorldTruth;
 use ftfoot::world::{generate, GenerateConfig, Layout};
@@ -67,7 +67,22 @@ fn the_truth_through_the_accumulation_agrees_with_the_world_cost_map() {
     for c in all_free.cost.iter_mut().filter(|c| !c.is_nan()) {
         *c = 0.0;
     }
-    assert!(agreement(&all_free, &truth.cost).fraction() < a.fraction() - 0.02);
+    let free = agreement(&all_free, &truth.cost);
+    assert!(free.fraction() < a.fraction() - 0.02);
+    // It calls every blocked cell passable; the truth's own map almost none.
+    assert!(
+        free.blocked_cells > 0 && free.missed_blocked() == 1.0,
+        "{free:?}"
+    );
+    assert!(a.missed_blocked() < 0.05, "{a:?}");
+    // Near the drive is a part of what was seen, counted the same way.
+    let route: Vec<[f64; 2]> = truth.route.iter().map(|p| [p.x, p.y]).collect();
+    let near = agreement_near(&all_free, &truth.cost, &route, 3.0);
+    assert!(
+        near.seen_cells > 0 && near.seen_cells < free.seen_cells,
+        "{near:?}"
+    );
+    assert!(near.false_passable == near.blocked_cells && near.blocked_cells <= free.blocked_cells);
     std::fs::remove_dir_all(&base).ok();
 }
 
@@ -135,12 +150,18 @@ fn costmap_plan_and_benchmark_run_from_the_command_line_and_repeat_exactly() {
     let table = std::fs::read_to_string(first.join("table.csv")).unwrap();
     let again = std::fs::read_to_string(second.join("table.csv")).unwrap();
     // Runtimes differ between runs; everything else must not.
+    let timed: Vec<usize> = (table.lines().next().unwrap().split(','))
+        .enumerate()
+        .filter(|(_, h)| h.ends_with("seconds") || h.ends_with("ms_per_frame"))
+        .map(|(k, _)| k)
+        .collect();
+    assert_eq!(timed.len(), 3, "{table}");
     let strip = |t: &str| -> Vec<String> {
         t.lines()
             .map(|l| {
                 l.split(',')
                     .enumerate()
-                    .filter(|(k, _)| ![7, 8, 9].contains(k))
+                    .filter(|(k, _)| !timed.contains(k))
                     .map(|(_, v)| v)
                     .collect::<Vec<_>>()
                     .join(",")

@@ -117,12 +117,13 @@ pub fn run_benchmark(a: &BenchmarkArgs) -> Result<()> {
             for result in &r.results {
                 let row = result.row();
                 bar.println(format!(
-                    "route {} {:<14} SR {:.2} ({}/{} paths)  CTE {}  HD {}  {}",
+                    "route {} {:<14} SR {:.2} ({}/{} paths, {:.0} % driven)  CTE {}  HD {}  {}",
                     row.route,
                     row.method,
                     row.success_rate,
                     row.paths_found,
                     row.paths,
+                    100.0 * row.completion,
                     row.cte_m.map_or("-".into(), |v| format!("{v:.2} m")),
                     row.hd_m.map_or("-".into(), |v| format!("{v:.2} m")),
                     row.plan_failures

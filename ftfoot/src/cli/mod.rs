@@ -299,6 +299,7 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         "frames": report.frames, "threshold": a.threshold, "scoring": a.scoring,
         "model": Scores { all: report.scores, ground: report.ground_scores },
         "confusion": report.confusion, "input_dependence": report.dependence,
+        "model_by_range": report.by_range,
         "frame_statistics": ecfg.frame_statistics,
         "model_other_normalisation": report.other_normalisation,
         "baselines": report.baselines, "max_slope_deg": a.max_slope_deg,
@@ -389,6 +390,23 @@ pub fn run_eval(a: &EvalArgs) -> Result<()> {
         "prediction std across frames {:.4}; all-zero input vs frames: mean |dP| {:.4}, max {:.4}",
         d.prediction_std, d.zero_input_mean_abs_diff, d.zero_input_max_abs_diff
     );
+    if !report.by_range.is_empty() {
+        println!("the model on the ground by LiDAR range (pixels with a return):");
+        for b in &report.by_range {
+            let band = match b.to_m {
+                Some(to) => format!("{:.0}-{:.0} m", b.from_m, to),
+                None => format!(">= {:.0} m", b.from_m),
+            };
+            let c = b.confusion;
+            println!(
+                "  {band:<8} {:>9} px, {:>4.1}% not traversable: obstacles found {:.2}, traversable found {:.2}",
+                c.total(),
+                100.0 * (c.true_neg + c.false_pos) as f64 / c.total().max(1) as f64,
+                b.obstacles_found,
+                b.traversable_found
+            );
+        }
+    }
     if a.figure_frames > 0 {
         let figure = a.out.join("frames.png");
         let names = frames_figure(

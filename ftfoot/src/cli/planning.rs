@@ -11,7 +11,7 @@ use super::writable_folder;
 use crate::data::DataConfig;
 use crate::error::{Error, Result};
 use crate::planning::accumulate::AccumulateConfig;
-use crate::planning::costmap::{agreement, build_maps};
+use crate::planning::costmap::{agreement, agreement_near, build_maps, NEAR_ROUTE_M};
 use crate::planning::figure::{cost_map_figure, MapLayer};
 use crate::planning::map_files::write_map;
 use crate::planning::views::{Method, WorldFrames};
@@ -128,6 +128,7 @@ pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
         .iter()
         .map(|p| [p.x, p.y])
         .collect();
+    let near = agreement_near(&built.map, &truth.cost, &route, NEAR_ROUTE_M);
     cost_map_figure(
         &a.out.join("costmap.png"),
         &format!(
@@ -144,6 +145,9 @@ pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
         "method": method.name(), "split": a.split, "frames": [frames.start, frames.end],
         "platform": a.platform, "seen_fraction": built.map.seen_fraction(),
         "agreement_with_truth": agree.fraction(), "cells": agree,
+        "missed_blocked": agree.missed_blocked(),
+        "near_route_m": NEAR_ROUTE_M, "near_route": near,
+        "near_route_agreement": near.fraction(), "near_route_missed_blocked": near.missed_blocked(),
         "seconds_per_frame": built.total_seconds_per_frame,
         "method_seconds_per_frame": built.method_seconds_per_frame,
     });
@@ -152,7 +156,8 @@ pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
         .map_err(Error::io("write", &path))?;
     println!(
         "{}: {} frames, {:.1}% of {} cells seen; passable/blocked agrees with the {} truth on {:.1}% of them \
-         ({} falsely passable, {} falsely blocked); {:.0} ms per frame; wrote {}",
+         ({} falsely passable, {} falsely blocked; {:.0}% of the blocked cells called passable, \
+         {:.0}% within {NEAR_ROUTE_M} m of the drive); {:.0} ms per frame; wrote {}",
         method.name(),
         built.frames,
         100.0 * built.map.seen_fraction(),
@@ -161,6 +166,8 @@ pub fn run_costmap(a: &CostmapArgs) -> Result<()> {
         100.0 * agree.fraction(),
         agree.false_passable,
         agree.false_blocked,
+        100.0 * agree.missed_blocked(),
+        100.0 * near.missed_blocked(),
         1e3 * built.total_seconds_per_frame,
         a.out.display()
     );

@@ -10,7 +10,8 @@ use nalgebra::Vector3;
 use crate::data::preprocess::depth::{Collision, DepthScale};
 use crate::data::preprocess::normals::{NormalConfig, NormalPoint};
 use crate::data::{
-    FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample, SkippedFrame,
+    DepthImage, FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample,
+    SkippedFrame,
 };
 
 /// Which layout a dataset root holds.
@@ -277,6 +278,15 @@ impl Source {
         };
         let up = (lidar_to_camera * up_lidar).normalize();
         Ok(Some((ds.normals_with(index, &NormalConfig::metric())?, up)))
+    }
+
+    /// The LiDAR depth of frame `index` at the camera's resolution, metres (0 = no return);
+    /// `None` for RELLIS-3D, whose evaluation has no freespace ground truth.
+    pub fn metric_depth(&self, index: usize) -> crate::data::Result<Option<DepthImage>> {
+        match self {
+            Source::Orfd(ds) => Ok(Some(ds.depth(index)?)),
+            Source::Rellis(_) => Ok(None),
+        }
     }
 
     /// Whether frames carry freespace ground truth (then validation measures IoU).

@@ -1,5 +1,6 @@
 //! Evaluation: freespace metrics from a confusion matrix, threshold sweeps, and baselines.
 
+pub mod by_range;
 pub mod figure;
 pub mod geometry;
 pub mod metrics;

@@ -2,7 +2,8 @@
 //! (softmax, bilinear upsampling with align_corners to the ground truth's size, P > threshold),
 //! with a threshold sweep, scores over the ground alone (sky and void left out of both sides),
 //! two checks that the prediction reads the image (its per-pixel spread across frames, and how
-//! far an all-zero input moves it), and baselines scored by the same confusion matrices: the
+//! far an all-zero input moves it), the ground's decisions per band of LiDAR range, and
+//! baselines scored by the same confusion matrices: the
 //! footprint mask itself, a geometry rule with the platform's slope limit, every pixel
 //! traversable, and the row-only oracle (a horizon line fitted on the split's own truth).
 
@@ -14,6 +15,7 @@ use serde::Serialize;
 
 use crate::data::{skip_if_bad, FrameSource, Mask, Sample, SkippedFrame, Source};
 use crate::error::{Error, Result};
+use crate::eval::by_range::{RangeBand, RangeTally};
 use crate::eval::geometry::slope_plane;
 use crate::eval::metrics::{Confusion, FreespaceScores, ThresholdSweep};
 use crate::eval::normalisation::Normalisation;
@@ -125,6 +127,9 @@ pub struct EvalReport {
     pub other_normalisation: Scores,
     pub sweep: ThresholdSweep,
     pub dependence: InputDependence,
+    /// The model's decisions on the ground per band of LiDAR range (empty without metric
+    /// depth, or when [`EvalConfig::baselines`] is off).
+    pub by_range: Vec<RangeBand>,
     /// `None` when [`EvalConfig::baselines`] is off.
     pub baselines: Option<Baselines>,
     /// Frames that failed to load and were left out (`skip_bad_frames`).
@@ -251,6 +256,8 @@ fn score_frames(
     let (mut foot, mut geo, mut all) = (Tally::default(), Tally::default(), Tally::default());
     let mut truths: Vec<(Mask, Vec<bool>)> = Vec::new();
     let mut spread = Spread::default();
+    let mut by_range = RangeTally::default();
+    let mut ranged = false;
     let mut zero: Option<Vec<f32>> = None;
     let mut times = Vec::new();
     let bar = if quiet {
@@ -307,6 +314,12 @@ fn score_frames(
                 None => vec![false; h * w],
             };
             geo.add(&truth_px, &slope, &ground);
+            if let Some(depth) = split.metric_depth(i)? {
+                if depth.metres.len() == truth_px.len() {
+                    by_range.add(&truth_px, &predicted, &ground, &depth.metres);
+                    ranged = true;
+                }
+            }
             all.add(&truth_px, &vec![true; truth_px.len()], &ground);
             truths.push((truth.clone(), ground));
         }
@@ -336,6 +349,7 @@ fn score_frames(
         other_normalisation: other_tally.scores(),
         sweep,
         dependence: spread.result(),
+        by_range: if ranged { by_range.bands() } else { Vec::new() },
         baselines,
         median_forward_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
         skipped,

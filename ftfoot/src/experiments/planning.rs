@@ -93,9 +93,10 @@ pub fn read_rows(dir: &Path, seeds: &[u64]) -> Vec<Row> {
         .collect()
 }
 
-/// The table over seeds in the paper's layout: per method, SR, CTE and HD of each route as
-/// mean ± sd over the seeds that benchmarked it (a not-found path counts as failed trials;
-/// CTE and HD are over the found paths), and the paths found of all asked.
+/// The table over seeds in the paper's layout: per method, SR (with the share of the path
+/// driven), CTE and HD of each route as mean ± sd over the seeds that benchmarked it (a
+/// not-found path counts as failed trials that drove nothing; CTE and HD are over the found
+/// paths), and the paths found of all asked.
 pub fn markdown(rows: &[Row], routes: usize) -> String {
     let mut s = table_head("method (seeds)", routes, &["paths found", "plan s"]);
     for m in methods_in_order(rows) {
@@ -109,8 +110,9 @@ pub fn markdown(rows: &[Row], routes: usize) -> String {
                 Spread::of(&v).show()
             };
             s.push_str(&format!(
-                " {} | {} | {} |",
+                " {} (driven {}) | {} | {} |",
                 spread(&|r| Some(r.success_rate)),
+                spread(&|r| Some(r.completion)),
                 spread(&|r| r.cte_m),
                 spread(&|r| r.hd_m)
             ));
@@ -137,6 +139,7 @@ mod tests {
             paths_found: usize::from(hd.is_some()) * 10,
             paths: 10,
             success_rate: sr,
+            completion: if hd.is_some() { sr.max(0.25) } else { 0.0 },
             cte_m: hd.map(|h| h / 4.0),
             hd_m: hd,
             plan_seconds: hd.map(|_| 0.5),
@@ -161,11 +164,11 @@ mod tests {
         assert_eq!(lines.len(), 4, "{md}");
         assert_eq!(
             lines[2],
-            "| GFL4 (2) | 0.900 ± 0.141 | 0.750 ± 0.354 | 3.000 ± 1.414 | 0.250 ± 0.354 | 1.000 | 4.000 | 30/40 | 0.500 ± 0.000 |"
+            "| GFL4 (2) | 0.900 ± 0.141 (driven 0.900 ± 0.141) | 0.750 ± 0.354 | 3.000 ± 1.414 | 0.250 ± 0.354 (driven 0.250 ± 0.354) | 1.000 | 4.000 | 30/40 | 0.500 ± 0.000 |"
         );
         assert_eq!(
             lines[3],
-            "| footprint (1) | 0.000 | n/a | n/a | 0.000 | n/a | n/a | 0/20 | n/a |"
+            "| footprint (1) | 0.000 (driven 0.000) | n/a | n/a | 0.000 (driven 0.000) | n/a | n/a | 0/20 | n/a |"
         );
     }
 }

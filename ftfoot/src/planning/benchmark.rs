@@ -267,6 +267,10 @@ pub struct Row {
     pub paths: usize,
     /// Successful trials over all trials asked, not-found paths counting as failures.
     pub success_rate: f64,
+    /// Mean share of its path a trial drove before it ended, over all trials asked
+    /// (not-found paths count as 0): how far the platform gets where SR counts only arrivals.
+    #[serde(default)]
+    pub completion: f64,
     /// Mean cross-track error over the trials of found paths, metres.
     pub cte_m: Option<f64>,
     /// Mean Hausdorff distance of found paths to the driven route, metres.
@@ -286,6 +290,12 @@ impl RouteResult {
     pub fn row(&self) -> Row {
         let asked = (self.paths_asked * self.trials_per_path).max(1) as f64;
         let successes: usize = self.plans.iter().map(|p| p.trials.successes).sum();
+        let driven: f64 = self
+            .plans
+            .iter()
+            .filter(|p| p.trials.trials > 0)
+            .map(|p| p.trials.mean_completion * p.trials.trials as f64)
+            .fold(0.0, |a, b| a + b); // not sum(): an empty f64 sum is -0.0
         let failures: Vec<String> = self
             .plan_failures
             .iter()
@@ -297,6 +307,7 @@ impl RouteResult {
             paths_found: self.plans.len(),
             paths: self.paths_asked,
             success_rate: successes as f64 / asked,
+            completion: driven / asked,
             cte_m: mean(self.plans.iter().map(|p| p.trials.mean_cte_m)),
             hd_m: mean(self.plans.iter().map(|p| p.hausdorff_m)),
             plan_seconds: mean(self.plans.iter().map(|p| p.plan.runtime_s)),
@@ -413,10 +424,11 @@ pub fn markdown(rows: &[Row], routes: usize) -> String {
         for k in 0..routes {
             match mine.iter().find(|r| r.route == k + 1) {
                 Some(r) => s.push_str(&format!(
-                    " {:.2} ({}/{} paths) | {} | {} |",
+                    " {:.2} ({}/{} paths, {:.0} % driven) | {} | {} |",
                     r.success_rate,
                     r.paths_found,
                     r.paths,
+                    100.0 * r.completion,
                     opt(r.cte_m, 2),
                     opt(r.hd_m, 2)
                 )),
@@ -437,17 +449,18 @@ pub fn markdown(rows: &[Row], routes: usize) -> String {
 /// The rows as CSV.
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "method,route,paths_found,paths,success_rate,cte_m,hd_m,plan_seconds,method_ms_per_frame,map_ms_per_frame,plan_failures\n",
+        "method,route,paths_found,paths,success_rate,completion,cte_m,hd_m,plan_seconds,method_ms_per_frame,map_ms_per_frame,plan_failures\n",
     );
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
     for r in rows {
         s.push_str(&format!(
-            "{},{},{},{},{:.4},{},{},{},{:.2},{:.2},\"{}\"\n",
+            "{},{},{},{},{:.4},{:.4},{},{},{},{:.2},{:.2},\"{}\"\n",
             r.method,
             r.route,
             r.paths_found,
             r.paths,
             r.success_rate,
+            r.completion,
             opt(r.cte_m),
             opt(r.hd_m),
             opt(r.plan_seconds),

@@ -7,6 +7,7 @@ use indicatif::ProgressBar;
 
 use super::accumulate::{AccumulateConfig, CostAccumulator};
 use super::grid::CostGrid;
+use super::polyline::{bounding_box, distance_to_polyline};
 use super::views::{Method, WorldFrames};
 use crate::error::Result;
 
@@ -72,6 +73,8 @@ pub fn build_maps(
 pub struct Agreement {
     pub seen_cells: usize,
     pub agreeing: usize,
+    /// Seen cells the truth blocks.
+    pub blocked_cells: usize,
     /// Seen cells the map calls passable that the truth blocks.
     pub false_passable: usize,
     /// Seen cells the map blocks that the truth calls passable.
@@ -82,21 +85,56 @@ impl Agreement {
     pub fn fraction(&self) -> f64 {
         self.agreeing as f64 / self.seen_cells.max(1) as f64
     }
+
+    /// The share of the truth's blocked cells the map calls passable: the obstacles a
+    /// planner on this map would drive into.
+    pub fn missed_blocked(&self) -> f64 {
+        self.false_passable as f64 / self.blocked_cells.max(1) as f64
+    }
 }
 
 /// Compares `map` with `truth` cell by cell (by world position, so the grids may differ in
 /// extent but not in cell size).
 pub fn agreement(map: &CostGrid, truth: &CostGrid) -> Agreement {
+    agreement_where(map, truth, |_| true)
+}
+
+/// How near the drive a cell is where a planner between its poses looks, metres: the
+/// reach [`agreement_near`] is reported at.
+pub const NEAR_ROUTE_M: f64 = 5.0;
+
+/// [`agreement`] over the cells whose centre is within `radius_m` of `route`, where a
+/// planner between the route's poses looks.
+pub fn agreement_near(
+    map: &CostGrid,
+    truth: &CostGrid,
+    route: &[[f64; 2]],
+    radius_m: f64,
+) -> Agreement {
+    let Some((lo, hi)) = bounding_box(route) else {
+        return Agreement::default();
+    };
+    agreement_where(map, truth, |p| {
+        let outside_box = p[0] < lo[0] - radius_m
+            || p[0] > hi[0] + radius_m
+            || p[1] < lo[1] - radius_m
+            || p[1] > hi[1] + radius_m;
+        !outside_box && distance_to_polyline(p, route) <= radius_m
+    })
+}
+
+fn agreement_where(map: &CostGrid, truth: &CostGrid, keep: impl Fn([f64; 2]) -> bool) -> Agreement {
     let mut a = Agreement::default();
     for j in 0..map.frame.rows {
         for i in 0..map.frame.cols {
             let c = map.cost[j * map.frame.cols + i];
             let [x, y] = map.frame.centre(i, j);
             let Some(t) = truth.at(x, y) else { continue };
-            if c.is_nan() || t.is_nan() {
+            if c.is_nan() || t.is_nan() || !keep([x, y]) {
                 continue;
             }
             a.seen_cells += 1;
+            a.blocked_cells += usize::from(t >= 0.5);
             match (c < 0.5, t < 0.5) {
                 (p, q) if p == q => a.agreeing += 1,
                 (true, false) => a.false_passable += 1,

@@ -1,5 +1,6 @@
 //! The figure of a cost map: the map north up with metre axes (the scale), unknown cells in
-//! their own colour, and paths drawn over it with a legend.
+//! their own colour, and paths drawn over it with a legend, each path with crosses where its
+//! trials touched forbidden ground.
 
 use std::path::Path;
 
@@ -8,10 +9,11 @@ use plotters::prelude::*;
 use super::grid::CostGrid;
 use crate::plotting::{draw_png, PlotError, FAMILY};
 
-/// A polyline over the map.
+/// A polyline over the map, with crosses at `marks`.
 pub struct MapLayer<'a> {
     pub label: String,
     pub points: &'a [[f64; 2]],
+    pub marks: Vec<[f64; 2]>,
     pub colour: RGBColor,
     pub width: u32,
 }
@@ -22,6 +24,7 @@ impl<'a> MapLayer<'a> {
         MapLayer {
             label: label.into(),
             points,
+            marks: Vec::new(),
             colour: BLACK,
             width: 3,
         }
@@ -32,9 +35,15 @@ impl<'a> MapLayer<'a> {
         MapLayer {
             label: label.into(),
             points,
+            marks: Vec::new(),
             colour: PALETTE[k % PALETTE.len()],
             width: 2,
         }
+    }
+
+    /// The same layer with crosses at `marks` (where its trials failed).
+    pub fn with_marks(self, marks: Vec<[f64; 2]>) -> Self {
+        MapLayer { marks, ..self }
     }
 }
 
@@ -139,6 +148,17 @@ pub fn cost_map_figure(
                     PathElement::new([(x, y), (x + 14, y)], colour.stroke_width(3))
                 });
             }
+            let crosses = layer
+                .marks
+                .iter()
+                .map(|p| Cross::new((p[0], p[1]), 5, colour.stroke_width(2)));
+            chart.draw_series(crosses)?;
+        }
+        if layers.iter().any(|l| !l.marks.is_empty()) {
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+                .label("x: a trial touched forbidden ground")
+                .legend(|(x, y)| Cross::new((x + 7, y), 5, BLACK.stroke_width(2)));
         }
         chart
             .configure_series_labels()

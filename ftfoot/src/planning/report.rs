@@ -1,7 +1,8 @@
 //! What a planning benchmark writes into its folder: `table.md` and `table.csv` (the paper's
 //! layout), `results.json` (every plan with its trials), and per route `route_<k>.png` (the
 //! true cost map under every method's first path) and `maps/route_<k>_<method>.png` (each
-//! method's own map under all its paths). The command line and the experiments share it.
+//! method's own map under all its paths), with a cross wherever a trial touched forbidden
+//! ground. The command line and the experiments share it.
 
 use std::path::Path;
 
@@ -62,7 +63,8 @@ fn route_figures(out: &Path, r: &RouteRun, truth: &WorldTruth) -> Result<()> {
     let mut layers = vec![MapLayer::route("driven route", &r.route.driven)];
     for (m, result) in r.results.iter().enumerate() {
         if let Some(p) = result.plans.first() {
-            layers.push(MapLayer::path(&result.method, &p.plan.path, m));
+            let path = MapLayer::path(&result.method, &p.plan.path, m);
+            layers.push(path.with_marks(p.trials.contacts.clone()));
         }
     }
     let title = format!("route {k}: the true cost map, one path per method");
@@ -78,7 +80,8 @@ fn route_figures(out: &Path, r: &RouteRun, truth: &WorldTruth) -> Result<()> {
         let mut layers = vec![MapLayer::route("driven route", &r.route.driven)];
         for (j, p) in result.plans.iter().enumerate() {
             let label = if j == 0 { "planned paths" } else { "" };
-            layers.push(MapLayer::path(label, &p.plan.path, 0));
+            let path = MapLayer::path(label, &p.plan.path, 0);
+            layers.push(path.with_marks(p.trials.contacts.clone()));
         }
         let file = format!("route_{k}_{}.png", name.replace(' ', "_").to_lowercase());
         let title = format!("route {k}: {name} cost map and its paths");

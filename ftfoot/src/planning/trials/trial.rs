@@ -173,6 +173,11 @@ pub struct TrialOutcome {
     pub time_s: f64,
     /// Mean distance of the trajectory to the path ([`cross_track_error`]), metres.
     pub cross_track_error_m: f64,
+    /// Share of the path's length driven when the trial ended, in [0, 1]: 1 when it reached
+    /// the goal, else the progress the controller last measured over the length (the
+    /// distance driven before the first contact, as field trials count the distance driven
+    /// between interventions).
+    pub completion: f64,
 }
 
 /// Failures of a set of trials by kind.
@@ -203,7 +208,13 @@ pub struct TrialSummary {
     pub mean_cte_m: f64,
     /// Mean time of the successful trials, seconds (None if none succeeded).
     pub mean_success_time_s: Option<f64>,
+    /// Mean over all trials of the share of the path driven ([`TrialOutcome::completion`];
+    /// NaN for no trials).
+    pub mean_completion: f64,
     pub failures: FailureCounts,
+    /// Centre of the forbidden cell each failed-by-contact trial touched first, in trial
+    /// order (world metres): where the map let the platform down.
+    pub contacts: Vec<[f64; 2]>,
 }
 
 impl TrialSummary {
@@ -212,15 +223,20 @@ impl TrialSummary {
         let trials = outcomes.len();
         let successes = outcomes.iter().filter(|o| o.reached).count();
         let mut failures = FailureCounts::default();
+        let mut contacts = Vec::new();
         for f in outcomes.iter().filter_map(|o| o.failure.as_ref()) {
-            match f {
-                Failure::Forbidden { .. } => failures.forbidden += 1,
+            match *f {
+                Failure::Forbidden { x, y } => {
+                    failures.forbidden += 1;
+                    contacts.push([x, y]);
+                }
                 Failure::TippedOver { .. } => failures.tipped_over += 1,
                 Failure::Timeout => failures.timeout += 1,
                 Failure::LeftMap => failures.left_map += 1,
             }
         }
         let cte: f64 = outcomes.iter().map(|o| o.cross_track_error_m).sum();
+        let completion: f64 = outcomes.iter().map(|o| o.completion).sum();
         let time: f64 = outcomes
             .iter()
             .filter(|o| o.reached)
@@ -236,7 +252,9 @@ impl TrialSummary {
             },
             mean_cte_m: cte / trials as f64,
             mean_success_time_s: (successes > 0).then(|| time / successes as f64),
+            mean_completion: completion / trials as f64,
             failures,
+            contacts,
         }
     }
 }
@@ -359,24 +377,31 @@ pub fn run_trial(
         yaw: initial_heading(path),
     };
     let mut trajectory = vec![[state.x, state.y]];
-    let finish = |failure: Option<Failure>, time_s: f64, trajectory: Vec<[f64; 2]>| {
-        let cross_track_error_m = cross_track_error(&trajectory, path);
-        TrialOutcome {
-            reached: failure.is_none(),
-            failure,
-            trajectory,
-            time_s,
-            cross_track_error_m,
-        }
-    };
+    let finish =
+        |failure: Option<Failure>, time_s: f64, trajectory: Vec<[f64; 2]>, progress: f64| {
+            let cross_track_error_m = cross_track_error(&trajectory, path);
+            let completion = match failure {
+                None => 1.0,
+                Some(_) if length > 0.0 => (progress / length).clamp(0.0, 1.0),
+                Some(_) => 0.0,
+            };
+            TrialOutcome {
+                reached: failure.is_none(),
+                failure,
+                trajectory,
+                time_s,
+                cross_track_error_m,
+                completion,
+            }
+        };
     let arrived = |s: &VehicleState, progress: f64| {
         progress >= near_end && distance([s.x, s.y], goal) <= cfg.goal_tolerance_m
     };
     if let Some(f) = checker.check(&state) {
-        return finish(Some(f), 0.0, trajectory);
+        return finish(Some(f), 0.0, trajectory, 0.0);
     }
     if arrived(&state, 0.0) {
-        return finish(None, 0.0, trajectory);
+        return finish(None, 0.0, trajectory, 0.0);
     }
     for k in 1..=steps {
         let seen = VehicleState {
@@ -391,13 +416,19 @@ pub fn run_trial(
         trajectory.push([state.x, state.y]);
         let t = k as f64 * cfg.dt;
         if let Some(f) = checker.check(&state) {
-            return finish(Some(f), t, trajectory);
+            return finish(Some(f), t, trajectory, pursuit.progress_m());
         }
         if arrived(&state, pursuit.progress_m()) {
-            return finish(None, t, trajectory);
+            return finish(None, t, trajectory, pursuit.progress_m());
         }
     }
-    finish(Some(Failure::Timeout), steps as f64 * cfg.dt, trajectory)
+    let progress = pursuit.progress_m();
+    finish(
+        Some(Failure::Timeout),
+        steps as f64 * cfg.dt,
+        trajectory,
+        progress,
+    )
 }
 
 /// `n` trials of `path`, trial k seeded `seed + k` (wrapping), run in parallel on the
@@ -602,6 +633,7 @@ mod tests {
         let cfg = TrialConfig::default();
         let out = run_trial(&path, &truth, &ground, &warthog(), &cfg, 3);
         assert!(out.reached && out.failure.is_none(), "{:?}", out.failure);
+        assert_eq!(out.completion, 1.0);
         assert!(out.cross_track_error_m < 0.1, "{}", out.cross_track_error_m);
         let end = *out.trajectory.last().unwrap();
         assert!(distance(end, [25.0, 15.0]) <= cfg.goal_tolerance_m);
@@ -634,6 +666,13 @@ mod tests {
                 let end = out.trajectory.last().unwrap();
                 let front = end[0] + 0.5 * v.length;
                 assert!((front - 15.0).abs() < 0.1 + 0.5 * CELL, "front at {front}");
+                // And it had driven the share of the 20 m path up to there.
+                let driven = (15.0 - 0.5 * v.length - 5.0) / 20.0;
+                assert!(
+                    (out.completion - driven).abs() < 0.02,
+                    "completion {} for {driven}",
+                    out.completion
+                );
             } else {
                 assert!(out.reached, "a cell 2 m to the side: {:?}", out.failure);
             }
@@ -805,5 +844,22 @@ mod tests {
             .sum::<f64>()
             / n as f64;
         assert!((one.mean_cte_m - mean).abs() < 1e-12);
+        // Completion: 1 for each success, below 1 for each failure, averaged.
+        for o in &one_outcomes {
+            assert_eq!(o.completion == 1.0, o.reached, "{o:?}");
+        }
+        let completion = one_outcomes.iter().map(|o| o.completion).sum::<f64>() / n as f64;
+        assert!((one.mean_completion - completion).abs() < 1e-12);
+        assert!(one.mean_completion > one.success_rate && one.mean_completion < 1.0);
+        // Each contact is where its trial failed.
+        let touched: Vec<[f64; 2]> = one_outcomes
+            .iter()
+            .filter_map(|o| match o.failure {
+                Some(Failure::Forbidden { x, y }) => Some([x, y]),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(one.contacts, touched);
+        assert_eq!(one.contacts.len(), one.failures.forbidden);
     }
 }
