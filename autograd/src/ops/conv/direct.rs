@@ -94,12 +94,12 @@ impl Isa {
     }
 }
 
-/// Taps (`C_in * kh * kw`) up to which the AVX2 block beats im2col + GEMM. Measured under
-/// `FOOTPRINTS_MAX_ISA=avx2` at the model's shapes (benches/README.md): faster at 100-144 taps
-/// (0.5-0.8x the time), even at 288 (32->32), slower at 576 (64->64, 1.14x) and 1152 (1.55x).
-/// faer's GEMM is not capped, so the im2col side ran AVX-512 GEMMs there: on a CPU without
-/// AVX-512 the crossover is likely higher.
-const AVX2_MAX_TAPS: usize = 288;
+/// Taps (`C_in * kh * kw`) up to which the AVX2 block beats im2col + GEMM, measured on a CPU
+/// without AVX-512 (the EPYC of benches/README.md, 2026-12-18, 4 alternating rounds): at 576
+/// taps (the 64-channel 3x3 convs) the block's forward takes 0.89-0.92x the time of im2col +
+/// GEMM, at 1152 (128 channels) 1.07x. (Measured first under `FOOTPRINTS_MAX_ISA=avx2` on an
+/// AVX-512 machine, whose uncapped GEMM moved the crossover down to 288.)
+const AVX2_MAX_TAPS: usize = 576;
 
 /// The block `conv_forward` uses for `g` on this CPU under the cap, or `None` for im2col + GEMM.
 /// One group only; on AVX-512 every one-group conv (it beat im2col + GEMM on every benched
@@ -601,7 +601,8 @@ mod tests {
     #[test]
     fn conv_forward_picks_the_block_the_cap_allows() {
         let shallow = conv(1, 4, 8, (5, 5), (9, 20), (1, 1), (2, 2), (1, 1)).unwrap();
-        let deep = conv(1, 64, 8, (3, 3), (9, 20), (1, 1), (1, 1), (1, 1)).unwrap();
+        let deep = conv(1, 128, 8, (3, 3), (9, 20), (1, 1), (1, 1), (1, 1)).unwrap();
+        assert!(shallow.col_rows() <= AVX2_MAX_TAPS && deep.col_rows() > AVX2_MAX_TAPS);
         let grouped = ConvGeometry {
             groups: 2,
             ..shallow
