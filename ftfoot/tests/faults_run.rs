@@ -450,8 +450,9 @@ fn eval_checks_its_arguments_and_its_output_folder_before_scoring() {
             .unwrap();
     let bands = scores["model_by_range"].as_array().unwrap();
     assert_eq!(bands.len(), 6, "{bands:?}");
-    let pixels = |b: &serde_json::Value| {
-        let c = &b["confusion"];
+    // The pixels a record's confusion matrix counts.
+    let pixels = |record: &serde_json::Value| {
+        let c = &record["confusion"];
         ["true_pos", "false_pos", "true_neg", "false_neg"]
             .iter()
             .map(|k| c[*k].as_u64().unwrap())
@@ -459,10 +460,7 @@ fn eval_checks_its_arguments_and_its_output_folder_before_scoring() {
     };
     let ranged: u64 = bands.iter().map(pixels).sum();
     assert!(ranged > 0, "no pixel with a return was scored");
-    let all: u64 = ["true_pos", "false_pos", "true_neg", "false_neg"]
-        .iter()
-        .map(|k| scores["confusion"][*k].as_u64().unwrap())
-        .sum();
+    let all = pixels(&scores);
     assert!(
         ranged < all,
         "only pixels with a LiDAR return: {ranged} of {all}"

@@ -46,4 +46,6 @@ pub use preprocess::normals::{
 };
 pub use preprocess::resize::Filter;
 pub use sample::{build_sample, Sample, SampleConfig};
-pub use source::{DataConfig, DatasetLayout, FootprintHeights, Source, Supervision};
+pub use source::{
+    DataConfig, DatasetLayout, FootprintHeights, MetricGeometry, Source, Supervision,
+};

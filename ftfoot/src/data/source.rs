@@ -119,6 +119,17 @@ impl Default for DataConfig {
     }
 }
 
+/// What a frame's LiDAR says about its geometry, in the camera's full resolution.
+pub struct MetricGeometry {
+    /// Depth per pixel, metres (0 = no return).
+    pub depth: DepthImage,
+    /// Metric camera-space normals estimated from `depth`.
+    pub normals: Vec<NormalPoint>,
+    /// The up direction in camera coordinates (x right, y down, z forward): the world's up
+    /// axis through the frame's pose, or the LiDAR's own up axis without one.
+    pub up: Vector3<f64>,
+}
+
 /// RELLIS-3D or ORFD, opened for one split.
 pub enum Source {
     Orfd(OrfdDataset),
@@ -258,14 +269,9 @@ impl Source {
         }
     }
 
-    /// Metric camera-space normals of frame `index` (from its depth) and the up direction in
-    /// camera coordinates (x right, y down, z forward): the world's up axis through the
-    /// frame's pose, or the LiDAR's own up axis without one. `None` for RELLIS-3D, whose
-    /// evaluation has no freespace ground truth.
-    pub fn metric_normals_and_up(
-        &self,
-        index: usize,
-    ) -> crate::data::Result<Option<(Vec<NormalPoint>, Vector3<f64>)>> {
+    /// Frame `index`'s LiDAR depth, the metric camera-space normals estimated from it, and the
+    /// up direction; `None` for RELLIS-3D, whose evaluation has no freespace ground truth.
+    pub fn metric_geometry(&self, index: usize) -> crate::data::Result<Option<MetricGeometry>> {
         let Source::Orfd(ds) = self else {
             return Ok(None);
         };
@@ -277,16 +283,9 @@ impl Source {
             None => Vector3::z(),
         };
         let up = (lidar_to_camera * up_lidar).normalize();
-        Ok(Some((ds.normals_with(index, &NormalConfig::metric())?, up)))
-    }
-
-    /// The LiDAR depth of frame `index` at the camera's resolution, metres (0 = no return);
-    /// `None` for RELLIS-3D, whose evaluation has no freespace ground truth.
-    pub fn metric_depth(&self, index: usize) -> crate::data::Result<Option<DepthImage>> {
-        match self {
-            Source::Orfd(ds) => Ok(Some(ds.depth(index)?)),
-            Source::Rellis(_) => Ok(None),
-        }
+        let depth = ds.depth(index)?;
+        let normals = ds.normals_from(index, &depth, &NormalConfig::metric())?;
+        Ok(Some(MetricGeometry { depth, normals, up }))
     }
 
     /// Whether frames carry freespace ground truth (then validation measures IoU).

@@ -41,18 +41,11 @@ impl RangeTally {
                 continue;
             }
             let band = BAND_EDGES_M.iter().rposition(|&lo| r >= lo).unwrap_or(0);
-            self.bands[band].add(&truth[k..=k], &predicted[k..=k]);
+            self.bands[band].count(truth[k], predicted[k]);
         }
     }
 
     pub fn bands(&self) -> Vec<RangeBand> {
-        let share = |num: u64, den: u64| {
-            if den == 0 {
-                0.0
-            } else {
-                num as f64 / den as f64
-            }
-        };
         (0..BAND_EDGES_M.len())
             .map(|b| {
                 let c = self.bands[b];
@@ -60,8 +53,8 @@ impl RangeTally {
                     from_m: BAND_EDGES_M[b],
                     to_m: BAND_EDGES_M.get(b + 1).copied(),
                     confusion: c,
-                    obstacles_found: share(c.true_neg, c.true_neg + c.false_pos),
-                    traversable_found: share(c.true_pos, c.true_pos + c.false_neg),
+                    obstacles_found: c.negatives_found(),
+                    traversable_found: c.scores().recall,
                 }
             })
             .collect()

@@ -27,13 +27,23 @@ impl Confusion {
     pub fn add(&mut self, truth: &[bool], predicted: &[bool]) {
         assert_eq!(truth.len(), predicted.len(), "frames of different sizes");
         for (&t, &p) in truth.iter().zip(predicted) {
-            match (t, p) {
-                (true, true) => self.true_pos += 1,
-                (false, true) => self.false_pos += 1,
-                (false, false) => self.true_neg += 1,
-                (true, false) => self.false_neg += 1,
-            }
+            self.count(t, p);
         }
+    }
+
+    /// Adds one pixel.
+    pub fn count(&mut self, truth: bool, predicted: bool) {
+        match (truth, predicted) {
+            (true, true) => self.true_pos += 1,
+            (false, true) => self.false_pos += 1,
+            (false, false) => self.true_neg += 1,
+            (true, false) => self.false_neg += 1,
+        }
+    }
+
+    /// The share of the non-traversable pixels predicted non-traversable (0 if there is none).
+    pub fn negatives_found(&self) -> f64 {
+        ratio(self.true_neg, self.true_neg + self.false_pos)
     }
 
     /// Adds the pixels of one frame where `region` holds.
@@ -63,13 +73,6 @@ impl Confusion {
     /// Accuracy, precision, recall, F-score and IoU of the traversable class; a ratio whose
     /// denominator is zero is reported as 0 (nothing predicted / nothing to find).
     pub fn scores(&self) -> FreespaceScores {
-        let ratio = |num: u64, den: u64| {
-            if den == 0 {
-                0.0
-            } else {
-                num as f64 / den as f64
-            }
-        };
         let (tp, fp, tn, fn_) = (self.true_pos, self.false_pos, self.true_neg, self.false_neg);
         let precision = ratio(tp, tp + fp);
         let recall = ratio(tp, tp + fn_);
@@ -85,6 +88,15 @@ impl Confusion {
             f_score,
             iou: ratio(tp, tp + fp + fn_),
         }
+    }
+}
+
+/// `num / den`, or 0 when `den` is 0.
+fn ratio(num: u64, den: u64) -> f64 {
+    if den == 0 {
+        0.0
+    } else {
+        num as f64 / den as f64
     }
 }
 

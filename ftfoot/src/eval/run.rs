@@ -3,9 +3,9 @@
 //! with a threshold sweep, scores over the ground alone (sky and void left out of both sides),
 //! two checks that the prediction reads the image (its per-pixel spread across frames, and how
 //! far an all-zero input moves it), the ground's decisions per band of LiDAR range, and
-//! baselines scored by the same confusion matrices: the
-//! footprint mask itself, a geometry rule with the platform's slope limit, every pixel
-//! traversable, and the row-only oracle (a horizon line fitted on the split's own truth).
+//! baselines scored by the same confusion matrices: the footprint mask itself, a geometry rule
+//! with the platform's slope limit, every pixel traversable, and the row-only oracle (a
+//! horizon line fitted on the split's own truth).
 
 use std::time::Instant;
 
@@ -256,8 +256,7 @@ fn score_frames(
     let (mut foot, mut geo, mut all) = (Tally::default(), Tally::default(), Tally::default());
     let mut truths: Vec<(Mask, Vec<bool>)> = Vec::new();
     let mut spread = Spread::default();
-    let mut by_range = RangeTally::default();
-    let mut ranged = false;
+    let mut by_range: Option<RangeTally> = None;
     let mut zero: Option<Vec<f32>> = None;
     let mut times = Vec::new();
     let bar = if quiet {
@@ -306,18 +305,19 @@ fn score_frames(
             let footprint = nearest_up(&footprint_plane(&sample), &sample, h, w);
             foot.add(&truth_px, &footprint, &ground);
             footprint_frames += usize::from(sample.footprint.is_some());
-            let slope = match split.metric_normals_and_up(i)? {
-                Some((normals, up)) => slope_plane(&normals, &up, cfg.max_slope_deg, h, w)
+            let geometry = split.metric_geometry(i)?;
+            let slope = match &geometry {
+                Some(g) => slope_plane(&g.normals, &g.up, cfg.max_slope_deg, h, w)
                     .into_iter()
                     .map(|flat| flat == Some(true))
                     .collect(),
                 None => vec![false; h * w],
             };
             geo.add(&truth_px, &slope, &ground);
-            if let Some(depth) = split.metric_depth(i)? {
+            if let Some(depth) = geometry.map(|g| g.depth) {
                 if depth.metres.len() == truth_px.len() {
-                    by_range.add(&truth_px, &predicted, &ground, &depth.metres);
-                    ranged = true;
+                    let tally = by_range.get_or_insert_with(RangeTally::default);
+                    tally.add(&truth_px, &predicted, &ground, &depth.metres);
                 }
             }
             all.add(&truth_px, &vec![true; truth_px.len()], &ground);
@@ -349,7 +349,7 @@ fn score_frames(
         other_normalisation: other_tally.scores(),
         sweep,
         dependence: spread.result(),
-        by_range: if ranged { by_range.bands() } else { Vec::new() },
+        by_range: by_range.map(|t| t.bands()).unwrap_or_default(),
         baselines,
         median_forward_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
         skipped,

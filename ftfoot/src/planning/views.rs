@@ -210,11 +210,11 @@ impl WorldFrames {
                 (p, t0.elapsed().as_secs_f64())
             }
             Method::Geometry { max_slope_deg } => {
-                let (normals, up) = self
+                let g = self
                     .source
-                    .metric_normals_and_up(index)?
+                    .metric_geometry(index)?
                     .ok_or_else(|| Error::Config("no normals for the geometry baseline".into()))?;
-                let flat = slope_plane(&normals, &up, *max_slope_deg, height, width);
+                let flat = slope_plane(&g.normals, &g.up, *max_slope_deg, height, width);
                 let p = flat
                     .iter()
                     .map(|f| f.map_or(f32::NAN, |f| f32::from(u8::from(f))));

@@ -319,7 +319,16 @@ impl OrfdDataset {
     /// Normals estimated from the frame's depth in `normals`' space, over the rows and
     /// depths the reference uses.
     pub fn normals_with(&self, index: usize, normals: &NormalConfig) -> Result<Vec<NormalPoint>> {
-        let depth = self.depth(index)?;
+        self.normals_from(index, &self.depth(index)?, normals)
+    }
+
+    /// [`Self::normals_with`] from frame `index`'s depth image when it is already read.
+    pub fn normals_from(
+        &self,
+        index: usize,
+        depth: &DepthImage,
+        normals: &NormalConfig,
+    ) -> Result<Vec<NormalPoint>> {
         let calib = self.calibration(index)?;
         let first_row = (self.cfg.normal_skip_top_fraction * depth.height as f64).ceil() as usize;
         let mut pixels = Vec::new();

@@ -422,13 +422,8 @@ pub fn run_trial(
             return finish(None, t, trajectory, pursuit.progress_m());
         }
     }
-    let progress = pursuit.progress_m();
-    finish(
-        Some(Failure::Timeout),
-        steps as f64 * cfg.dt,
-        trajectory,
-        progress,
-    )
+    let (end, progress) = (steps as f64 * cfg.dt, pursuit.progress_m());
+    finish(Some(Failure::Timeout), end, trajectory, progress)
 }
 
 /// `n` trials of `path`, trial k seeded `seed + k` (wrapping), run in parallel on the
