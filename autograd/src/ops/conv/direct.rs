@@ -1,13 +1,14 @@
 //! A direct f32 convolution for x86-64 CPUs with AVX-512 or AVX2 + FMA, without im2col.
 //!
 //! Why: for the few-channel layers the column matrix is `kh*kw` times the input, and writing and
-//! reading it back costs as much as the GEMM itself. Here each image is copied once into a
-//! zero-padded buffer, split by column phase so that a strided conv reads unit-stride rows
-//! (padded column `c` lives in phase `c % stride`, at index `c / stride`). A register block of
+//! reading it back costs as much as the GEMM itself. Here each task, a band of output rows,
+//! copies the input rows it reads into a zero-padded buffer that stays in L2, split by column
+//! phase so that a strided conv reads unit-stride rows (padded column `c` lives in phase
+//! `c % stride`, at index `c / stride`). A register block of
 //! `co` output channels by up to `xv` vectors of output pixels along a row accumulates every tap
 //! `(ci, ki, kj)`: one load per vector, one broadcast weight per channel, `co * xv` FMAs.
 //!
-//! The setup (padded copy, tap offsets, packed weights, the split into row tasks) is shared; only
+//! The setup (padded copy, tap offsets, packed weights, the split into row bands) is shared; only
 //! the block differs per instruction set (`Isa`, run-time detection under `FOOTPRINTS_MAX_ISA`):
 //! - AVX-512 (32 zmm registers): 8 channels x 3 vectors of 16 pixels, 24 accumulators;
 //! - AVX2 (16 ymm registers): 4 channels x 3 vectors of 8 pixels, 12 accumulators + 3 inputs + 1
@@ -20,6 +21,7 @@ use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
 use super::im2col::gather_strided;
+use super::kernels::bands_per_image;
 use crate::cpu::isa;
 use crate::Float;
 
@@ -116,6 +118,21 @@ fn pick(g: &ConvGeometry) -> Option<Isa> {
     }
 }
 
+/// Output pixels per row from which the direct block beats one GEMM on a 1x1 conv. The GEMM
+/// path zeroes the output, writes the bias and then accumulates into it (four passes over an
+/// output that, for the guide filter layers' 1x1 convs to 144-576 channels, is 4-9 times the
+/// input), the block writes it once. Timed in one inference run at 360x640 on the EPYC (beside
+/// another tenant's load): 16->144 at 180x320 took
+/// 6.1 ms against 15.1, 32->288 at 90x160 4.0 against 8.4, 64->576 at 45x80 3.3 against 4.7,
+/// 64->64 at 46x80 0.31 against 0.47; on a 1x1 image (the global context) the block fills one
+/// lane of 8 and the GEMM is 2-4x faster.
+const POINTWISE_MIN_WIDTH: usize = 16;
+
+/// Whether `conv_forward` should try the block before the pointwise GEMM for the 1x1 conv `g`.
+pub fn beats_pointwise_gemm(g: &ConvGeometry) -> bool {
+    g.out_hw.1 >= POINTWISE_MIN_WIDTH
+}
+
 /// `conv_forward` by the direct kernel when `T` is f32 and `pick` finds a block for `g`, else
 /// `None`.
 pub fn try_forward<T: Float>(
@@ -130,73 +147,48 @@ pub fn try_forward<T: Float>(
     T::from_f32_vec(forward_f32(x, w, bias, g, isa))
 }
 
-/// The input of every image, zero-padded and split by column phase:
-/// `data[((b * C_in + ci) * phases + phase) * rows + r) * width + j]`.
-struct Padded {
-    data: Vec<f32>,
+/// Bytes of padded input a row-band task copies at most: the copy stays in the core's L2 while
+/// the band's blocks read it, where a padded copy of the whole image went out to memory and
+/// came back (17 of the 200 ms of an inference at 360x640 on the EPYC).
+const BAND_BYTES: usize = 192 * 1024;
+
+/// How a task's band of output rows sees the input: zero-padded and split by column phase,
+/// `buf[((ci * phases + phase) * rows + r) * width + j]`, where band row `r` is padded input row
+/// `oh0 * stride + r` for the band's first output row `oh0`.
+struct Layout {
     phases: usize,
-    rows: usize,
     width: usize,
+    /// Output rows per band.
+    band: usize,
+    /// Padded input rows a band of `band` output rows reads.
+    rows: usize,
 }
 
-impl Padded {
-    /// The padded copy for rows of `vectors` vectors of `lanes` pixels.
-    fn new(x: &[f32], g: &ConvGeometry, vectors: usize, lanes: usize) -> Padded {
-        let (h, wi) = g.in_hw;
-        let (ph, pw) = g.padding;
+impl Layout {
+    /// The layout for rows of `vectors` vectors of `lanes` pixels.
+    fn new(g: &ConvGeometry, vectors: usize, lanes: usize) -> Layout {
         let phases = g.stride.1;
-        let rows = h + 2 * ph;
         // Every vector of the last register block may read all its lanes from the farthest tap.
         let reach = (g.kernel.1 - 1) * g.dilation.1 / phases;
-        let width = (vectors * lanes + reach).max((wi + 2 * pw).div_ceil(phases));
-        let plane = phases * rows * width;
-        let len = g.batch * g.c_in * plane;
-        let mut data: Vec<f32> = Vec::with_capacity(len);
-        // Row by row, each row zeroed just before its values are copied in (while it is in L1),
-        // rather than zeroing the whole buffer first.
-        data.spare_capacity_mut()[..len]
-            .par_chunks_mut(plane)
-            .zip(x.par_chunks(g.in_plane()))
-            .for_each(|(dst, src)| {
-                for (r, out) in dst.chunks_exact_mut(width).enumerate() {
-                    out.fill(std::mem::MaybeUninit::new(0.0));
-                    // SAFETY: just initialised; `MaybeUninit<f32>` has `f32`'s layout.
-                    let out: &mut [f32] = unsafe { &mut *(out as *mut _ as *mut [f32]) };
-                    let (phase, pr) = (r / rows, r % rows);
-                    let Some(ih) = pr.checked_sub(ph).filter(|&ih| ih < h) else {
-                        continue;
-                    };
-                    let row = &src[ih * wi..(ih + 1) * wi];
-                    // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
-                    let first = (phase + phases - pw % phases) % phases;
-                    if first >= wi {
-                        continue;
-                    }
-                    let start = (first + pw) / phases;
-                    let out = &mut out[start..start + (wi - first).div_ceil(phases)];
-                    match phases {
-                        1 => out.copy_from_slice(row),
-                        // A constant stride lets the compiler vectorise the gather.
-                        2 => gather_strided::<f32, 2>(out, &row[first..]),
-                        _ => {
-                            let src = row[first..].iter().step_by(phases);
-                            out.iter_mut().zip(src).for_each(|(o, &v)| *o = v);
-                        }
-                    }
-                }
-            });
-        // SAFETY: the rows cover every plane, and each row was zeroed or written whole.
-        unsafe { data.set_len(len) };
-        Padded {
-            data,
+        let width = (vectors * lanes + reach).max((g.in_hw.1 + 2 * g.padding.1).div_ceil(phases));
+        let span = |band: usize| (band - 1) * g.stride.0 + (g.kernel.0 - 1) * g.dilation.0 + 1;
+        let row_bytes = g.c_in * phases * width * std::mem::size_of::<f32>();
+        // Enough bands for every thread to work, then as many rows as fit the budget.
+        let spread = g.out_hw.0.div_ceil(bands_per_image(g)).max(1);
+        let mut band = 1;
+        while band < spread && span(band + 1) * row_bytes <= BAND_BYTES {
+            band += 1;
+        }
+        Layout {
             phases,
-            rows,
             width,
+            band,
+            rows: span(band),
         }
     }
 
-    /// Offset of each tap `(ci, ki, kj)` (the weight's order) from the image's start, for output
-    /// pixel (0, 0).
+    /// Offset of each tap `(ci, ki, kj)` (the weight's order) from the band's start, for its
+    /// first output row's pixel 0.
     fn tap_offsets(&self, g: &ConvGeometry) -> Vec<usize> {
         let (kh, kw) = g.kernel;
         let mut out = Vec::with_capacity(g.col_rows());
@@ -211,6 +203,56 @@ impl Padded {
             }
         }
         out
+    }
+
+    /// Copies into `buf` the padded rows that output rows `[oh0, oh0 + count)` of `image` read.
+    /// Rows and phases that no tap reads (a 1x1 conv with stride 2 reads a quarter) are
+    /// skipped: whatever `buf` held there stays, unread.
+    fn fill(&self, buf: &mut Vec<f32>, image: &[f32], g: &ConvGeometry, oh0: usize, count: usize) {
+        let (h, wi) = g.in_hw;
+        let (ph, pw) = g.padding;
+        let (s0, d0, phases) = (g.stride.0, g.dilation.0, self.phases);
+        buf.resize(g.c_in * phases * self.rows * self.width, 0.0);
+        let row_read = |r: usize| {
+            (0..g.kernel.0).any(|ki| {
+                r.checked_sub(ki * d0)
+                    .is_some_and(|m| m % s0 == 0 && m / s0 < count)
+            })
+        };
+        let phase_read = |p: usize| (0..g.kernel.1).any(|kj| kj * g.dilation.1 % phases == p);
+        for (plane, dst) in buf.chunks_exact_mut(self.rows * self.width).enumerate() {
+            let (ci, phase) = (plane / phases, plane % phases);
+            // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
+            let first = (phase + phases - pw % phases) % phases;
+            if !phase_read(phase) {
+                continue;
+            }
+            let src = &image[ci * h * wi..(ci + 1) * h * wi];
+            for (r, out) in dst.chunks_exact_mut(self.width).enumerate() {
+                if !row_read(r) {
+                    continue;
+                }
+                out.fill(0.0);
+                let Some(ih) = (oh0 * s0 + r).checked_sub(ph).filter(|&ih| ih < h) else {
+                    continue;
+                };
+                if first >= wi {
+                    continue;
+                }
+                let row = &src[ih * wi..(ih + 1) * wi];
+                let start = (first + pw) / phases;
+                let out = &mut out[start..start + (wi - first).div_ceil(phases)];
+                match phases {
+                    1 => out.copy_from_slice(row),
+                    // A constant stride lets the compiler vectorise the gather.
+                    2 => gather_strided::<f32, 2>(out, &row[first..]),
+                    _ => {
+                        let src = row[first..].iter().step_by(phases);
+                        out.iter_mut().zip(src).for_each(|(o, &v)| *o = v);
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -260,8 +302,8 @@ pub fn forward_f32(
     let (ho, wo) = g.out_hw;
     let vectors = wo.div_ceil(lanes);
     let row_blocks = shape.row_blocks(vectors);
-    let padded = Padded::new(x, g, vectors, lanes);
-    let taps = padded.tap_offsets(g);
+    let layout = Layout::new(g, vectors, lanes);
+    let taps = layout.tap_offsets(g);
     let packed = pack_weights(w, g, co);
     let blocks = g.c_out.div_ceil(co);
     let mut bias_pk = vec![0.0; blocks * co];
@@ -271,40 +313,47 @@ pub fn forward_f32(
     let len = g.y_len();
     let mut y: Vec<f32> = Vec::with_capacity(len);
     let out = Out(y.as_mut_ptr());
-    let image_len = g.c_in * padded.phases * padded.rows * padded.width;
-    (0..g.batch * ho).into_par_iter().for_each(|task| {
-        let (b, oh) = (task / ho, task % ho);
-        let xq = &padded.data[b * image_len..(b + 1) * image_len];
-        let row_start = oh * g.stride.0 * padded.width;
-        for &(v0, v) in &row_blocks {
-            for blk in 0..blocks {
-                let rows = Rows {
-                    xq,
-                    start: row_start + v0 * lanes,
-                    taps: &taps,
-                    weights: &packed[blk * taps.len() * co..(blk + 1) * taps.len() * co],
-                    bias: &bias_pk[blk * co..(blk + 1) * co],
-                };
-                let store = Store {
-                    channels: (g.c_out - blk * co).min(co),
-                    plane: g.out_plane(),
-                    pixels: wo - v0 * lanes,
-                };
-                let first = ((b * g.c_out + blk * co) * ho + oh) * wo + v0 * lanes;
-                rows.check(v * lanes, co);
-                // SAFETY: row `oh` of image `b` belongs to this task alone; the block writes
-                // `channels` planes of `y` from `first`, at most `pixels` values each; the CPU
-                // has `isa` (asserted above) and `rows` was checked for `v` vectors.
-                unsafe { rows.block(isa, v, out.base().add(first), store) };
+    let bands = ho.div_ceil(layout.band);
+    let image_len = g.c_in * g.in_plane();
+    (0..g.batch * bands)
+        .into_par_iter()
+        .for_each_init(Vec::new, |buf, task| {
+            let (b, oh0) = (task / bands, task % bands * layout.band);
+            let count = layout.band.min(ho - oh0);
+            layout.fill(buf, &x[b * image_len..(b + 1) * image_len], g, oh0, count);
+            for oh in oh0..oh0 + count {
+                let row_start = (oh - oh0) * g.stride.0 * layout.width;
+                for &(v0, v) in &row_blocks {
+                    for blk in 0..blocks {
+                        let rows = Rows {
+                            xq: buf,
+                            start: row_start + v0 * lanes,
+                            taps: &taps,
+                            weights: &packed[blk * taps.len() * co..(blk + 1) * taps.len() * co],
+                            bias: &bias_pk[blk * co..(blk + 1) * co],
+                        };
+                        let store = Store {
+                            channels: (g.c_out - blk * co).min(co),
+                            plane: g.out_plane(),
+                            pixels: wo - v0 * lanes,
+                        };
+                        let first = ((b * g.c_out + blk * co) * ho + oh) * wo + v0 * lanes;
+                        rows.check(v * lanes, co);
+                        // SAFETY: row `oh` of image `b` belongs to this task alone; the block
+                        // writes `channels` planes of `y` from `first`, at most `pixels` values
+                        // each; the CPU has `isa` (asserted above) and `rows` was checked for
+                        // `v` vectors.
+                        unsafe { rows.block(isa, v, out.base().add(first), store) };
+                    }
+                }
             }
-        }
-    });
+        });
     // SAFETY: every (image, channel, row) was written by its row task, every pixel by a block.
     unsafe { y.set_len(len) };
     y
 }
 
-/// What one register block reads: the padded image, where its first tap starts, every tap's
+/// What one register block reads: the band's padded input, where its first tap starts, every tap's
 /// offset, and its channels' packed weights and bias.
 struct Rows<'a> {
     xq: &'a [f32],
@@ -570,6 +619,55 @@ mod tests {
         if Isa::Avx2.on_cpu() {
             assert!(checked >= 150, "only {checked} cases ran");
         }
+    }
+
+    /// Images tall and wide enough for bands of several rows, and a last band shorter than the
+    /// others: each band copies its own padded rows, skipping those no tap reads (the 1x1
+    /// stride-2 case reads every other row and one phase of two).
+    #[test]
+    fn bands_of_many_rows_copy_the_rows_they_read() {
+        let mut checked = 0;
+        for isa in [Isa::Avx512, Isa::Avx2] {
+            // (kernel, stride, padding, dilation)
+            for (k, s, p, d) in [
+                (3, 1, 1, 1),
+                (3, 2, 1, 1),
+                (1, 2, 0, 1),
+                (3, 1, 2, 2),
+                (1, 1, 0, 1),
+            ] {
+                for h in [61, 97] {
+                    let g = conv(2, 5, 6, (k, k), (h, 83), (s, s), (p, p), (d, d)).unwrap();
+                    let layout = Layout::new(&g, g.out_hw.1.div_ceil(8), 8);
+                    assert!(layout.band > 1, "{g:?}: bands of {} rows", layout.band);
+                    if let Some(err) = max_error(isa, &g, h as u64 + k as u64 * 7, true) {
+                        assert!(err < 1e-4, "{isa:?}: max error {err} for {g:?}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        if Isa::Avx2.on_cpu() {
+            assert!(checked >= 10, "only {checked} cases ran");
+        }
+    }
+
+    /// A 1x1 conv over rows wide enough goes to the block, and gives what the GEMM gives.
+    #[test]
+    fn wide_pointwise_convs_take_the_block() {
+        let g = conv(2, 16, 37, (1, 1), (7, 45), (1, 1), (0, 0), (1, 1)).unwrap();
+        assert!(beats_pointwise_gemm(&g));
+        let narrow = conv(1, 16, 37, (1, 1), (1, 1), (1, 1), (0, 0), (1, 1)).unwrap();
+        assert!(!beats_pointwise_gemm(&narrow));
+        let (x, w, b) = (values(g.x_len(), 1), values(g.w_len(), 2), values(37, 3));
+        let got = crate::ops::conv::conv_forward(&x, &w, Some(&b), &g);
+        let gemm = crate::ops::conv::pointwise::forward(&x, &w, Some(&b), &g);
+        let err = got
+            .iter()
+            .zip(&gemm)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f32::max);
+        assert!(err < 1e-4, "max difference {err}");
     }
 
     #[test]

@@ -91,11 +91,14 @@ impl<T> Bands<T> {
 /// rows and lets the GEMM write straight into those rows of the output planes.
 pub fn conv_forward<T: Float>(x: &[T], w: &[T], bias: Option<&[T]>, g: &ConvGeometry) -> Vec<T> {
     debug_assert_eq!((x.len(), w.len()), (g.x_len(), g.w_len()));
-    if pointwise::is_pointwise(g) {
-        return pointwise::forward(x, w, bias, g);
+    let pointwise = pointwise::is_pointwise(g);
+    if !pointwise || direct::beats_pointwise_gemm(g) {
+        if let Some(y) = direct::try_forward(x, w, bias, g) {
+            return y;
+        }
     }
-    if let Some(y) = direct::try_forward(x, w, bias, g) {
-        return y;
+    if pointwise {
+        return pointwise::forward(x, w, bias, g);
     }
     forward_im2col(x, w, bias, g)
 }
