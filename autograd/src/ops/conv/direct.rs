@@ -12,7 +12,7 @@
 //! the block differs per instruction set (`Isa`, run-time detection under `FOOTPRINTS_MAX_ISA`):
 //! - AVX-512 (32 zmm registers): 8 channels x 3 vectors of 16 pixels, 24 accumulators;
 //! - AVX2 (16 ymm registers): 4 channels x 3 vectors of 8 pixels, 12 accumulators + 3 inputs + 1
-//!   weight.
+//!   weight; for convs to 1-2 and 3 channels, 2 x 5 and 3 x 3.
 //!
 //! f64, grouped convs, other CPUs and, on AVX2, the deep convs (`AVX2_MAX_TAPS`) keep the
 //! im2col + GEMM path (the tests compare both blocks with it).
@@ -78,12 +78,30 @@ const AVX2: Shape = Shape {
     // per 4 FMAs: 3 + 1 becomes 2 + 2.
     no_single: true,
 };
+/// For convs to 1 or 2 channels (the model's heads), where the 4-channel block computes half
+/// its FMAs for nothing: 2 x 5 accumulators, 5 inputs and 1 weight.
+const AVX2_TWO: Shape = Shape {
+    co: 2,
+    lanes: 8,
+    xv: 5,
+    no_single: true,
+};
+/// For convs to 3 channels (the surface-normal head): 3 x 3 accumulators.
+const AVX2_THREE: Shape = Shape {
+    co: 3,
+    lanes: 8,
+    xv: 3,
+    no_single: true,
+};
 
 impl Isa {
-    fn shape(self) -> Shape {
-        match self {
-            Isa::Avx512 => AVX512,
-            Isa::Avx2 => AVX2,
+    /// The block for convs to `c_out` channels.
+    fn shape(self, c_out: usize) -> Shape {
+        match (self, c_out) {
+            (Isa::Avx512, _) => AVX512,
+            (Isa::Avx2, ..=2) => AVX2_TWO,
+            (Isa::Avx2, 3) => AVX2_THREE,
+            (Isa::Avx2, _) => AVX2,
         }
     }
 
@@ -105,13 +123,15 @@ const AVX2_MAX_TAPS: usize = 576;
 
 /// The block `conv_forward` uses for `g` on this CPU under the cap, or `None` for im2col + GEMM.
 /// One group only; on AVX-512 every one-group conv (it beat im2col + GEMM on every benched
-/// shape, 4 to 128 input channels), on AVX2 the shallow ones (`AVX2_MAX_TAPS`).
+/// shape, 4 to 128 input channels), on AVX2 the shallow ones (`AVX2_MAX_TAPS`) and those to at
+/// most 3 channels, whose GEMM has 1-3 rows and streams the whole column matrix for them (the
+/// 128->2 head at 45x80: 0.33 ms against 1.0 on the EPYC).
 fn pick(g: &ConvGeometry) -> Option<Isa> {
     if g.groups != 1 {
         None
     } else if isa::has_avx512() {
         Some(Isa::Avx512)
-    } else if g.col_rows() <= AVX2_MAX_TAPS && Isa::Avx2.on_cpu() {
+    } else if (g.col_rows() <= AVX2_MAX_TAPS || g.c_out <= 3) && Isa::Avx2.on_cpu() {
         Some(Isa::Avx2)
     } else {
         None
@@ -297,7 +317,7 @@ pub fn forward_f32(
         g.groups == 1 && isa.on_cpu(),
         "direct conv called without its requirements"
     );
-    let shape = isa.shape();
+    let shape = isa.shape(g.c_out);
     let (co, lanes) = (shape.co, shape.lanes);
     let (ho, wo) = g.out_hw;
     let vectors = wo.div_ceil(lanes);
@@ -380,7 +400,8 @@ impl Rows<'_> {
         assert_eq!(self.bias.len(), co);
     }
 
-    /// Runs the block of `isa` over `v` vectors (at most its `xv`).
+    /// Runs the block of `isa` for `self.bias.len()` channels over `v` vectors (at most its
+    /// `xv`).
     ///
     /// # Safety
     /// The CPU must have `isa`; `check` must have passed for `v` vectors of `isa`'s block;
@@ -393,9 +414,19 @@ impl Rows<'_> {
                 (Isa::Avx512, 1) => self.avx512::<1>(dst, store),
                 (Isa::Avx512, 2) => self.avx512::<2>(dst, store),
                 (Isa::Avx512, _) => self.avx512::<{ AVX512.xv }>(dst, store),
-                (Isa::Avx2, 1) => self.avx2::<1>(dst, store),
-                (Isa::Avx2, 2) => self.avx2::<2>(dst, store),
-                (Isa::Avx2, _) => self.avx2::<{ AVX2.xv }>(dst, store),
+                (Isa::Avx2, v) => match (self.bias.len(), v) {
+                    (2, 1) => self.avx2::<2, 1>(dst, store),
+                    (2, 2) => self.avx2::<2, 2>(dst, store),
+                    (2, 3) => self.avx2::<2, 3>(dst, store),
+                    (2, 4) => self.avx2::<2, 4>(dst, store),
+                    (2, _) => self.avx2::<2, { AVX2_TWO.xv }>(dst, store),
+                    (3, 1) => self.avx2::<3, 1>(dst, store),
+                    (3, 2) => self.avx2::<3, 2>(dst, store),
+                    (3, _) => self.avx2::<3, { AVX2_THREE.xv }>(dst, store),
+                    (_, 1) => self.avx2::<4, 1>(dst, store),
+                    (_, 2) => self.avx2::<4, 2>(dst, store),
+                    (_, _) => self.avx2::<4, { AVX2.xv }>(dst, store),
+                },
             }
         }
     }
@@ -445,21 +476,21 @@ impl Rows<'_> {
         }
     }
 
-    /// The AVX2 block: `V` vectors of 8 pixels for 4 channels.
+    /// The AVX2 block: `V` vectors of 8 pixels for `CO` channels.
     ///
     /// # Safety
     /// As `block`, with AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn avx2<const V: usize>(&self, dst: *mut f32, store: Store) {
+    unsafe fn avx2<const CO: usize, const V: usize>(&self, dst: *mut f32, store: Store) {
         use std::arch::x86_64::*;
         const { assert!(AVX2.lanes == 8) };
-        let mut acc = [[_mm256_setzero_ps(); V]; AVX2.co];
+        let mut acc = [[_mm256_setzero_ps(); V]; CO];
         for (a, &b) in acc.iter_mut().zip(self.bias) {
             *a = [_mm256_set1_ps(b); V];
         }
         let base = self.xq.as_ptr().add(self.start);
-        for (&off, wt) in self.taps.iter().zip(self.weights.chunks_exact(AVX2.co)) {
+        for (&off, wt) in self.taps.iter().zip(self.weights.chunks_exact(CO)) {
             let p = base.add(off);
             let mut xs = [_mm256_setzero_ps(); V];
             for (v, xv) in xs.iter_mut().enumerate() {
@@ -652,6 +683,17 @@ mod tests {
         }
     }
 
+    /// The few-channel blocks over many taps (the heads on 128 channels), with ragged rows.
+    #[test]
+    fn few_channel_blocks_handle_deep_inputs() {
+        for c_out in [1, 2, 3] {
+            let g = conv(1, 130, c_out, (3, 3), (11, 45), (1, 1), (1, 1), (1, 1)).unwrap();
+            if let Some(err) = max_error(Isa::Avx2, &g, c_out as u64, true) {
+                assert!(err < 1e-4, "max error {err} for {g:?}");
+            }
+        }
+    }
+
     /// A 1x1 conv over rows wide enough goes to the block, and gives what the GEMM gives.
     #[test]
     fn wide_pointwise_convs_take_the_block() {
@@ -672,7 +714,7 @@ mod tests {
 
     #[test]
     fn row_blocks_cover_the_row_once() {
-        for shape in [AVX512, AVX2] {
+        for shape in [AVX512, AVX2, AVX2_TWO, AVX2_THREE] {
             for vectors in 1..40 {
                 let blocks = shape.row_blocks(vectors);
                 let mut next = 0;
@@ -716,6 +758,8 @@ mod tests {
         if !isa::has_avx512() && Isa::Avx2.on_cpu() {
             assert_eq!(pick(&shallow), Some(Isa::Avx2));
             assert_eq!(pick(&deep), None);
+            let deep_head = ConvGeometry { c_out: 2, ..deep };
+            assert_eq!(pick(&deep_head), Some(Isa::Avx2));
         }
     }
 }
