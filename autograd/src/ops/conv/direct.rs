@@ -142,10 +142,9 @@ fn pick(g: &ConvGeometry) -> Option<Isa> {
 /// path zeroes the output, writes the bias and then accumulates into it (four passes over an
 /// output that, for the guide filter layers' 1x1 convs to 144-576 channels, is 4-9 times the
 /// input), the block writes it once. Timed in one inference run at 360x640 on the EPYC (beside
-/// another tenant's load): 16->144 at 180x320 took
-/// 6.1 ms against 15.1, 32->288 at 90x160 4.0 against 8.4, 64->576 at 45x80 3.3 against 4.7,
-/// 64->64 at 46x80 0.31 against 0.47; on a 1x1 image (the global context) the block fills one
-/// lane of 8 and the GEMM is 2-4x faster.
+/// another tenant's load): 16->144 at 180x320 took 6.1 ms against 15.1, 32->288 at 90x160 4.0
+/// against 8.4, 64->576 at 45x80 3.3 against 4.7, 64->64 at 46x80 0.31 against 0.47; on a 1x1
+/// image (the global context) the block fills one lane of 8 and the GEMM is 2-4x faster.
 const POINTWISE_MIN_WIDTH: usize = 16;
 
 /// Whether `conv_forward` should try the block before the pointwise GEMM for the 1x1 conv `g`.
