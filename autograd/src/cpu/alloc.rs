@@ -67,6 +67,16 @@ impl Cache {
         self.bytes -= slot.size;
         Some(slot)
     }
+
+    /// Removes the smallest cached block (the oldest of those), if any.
+    fn pop_smallest(&mut self) -> Option<Slot> {
+        let smallest = (0..SLOTS)
+            .filter(|&i| self.slots[i].ptr != 0)
+            .min_by_key(|&i| (self.slots[i].size, self.slots[i].stamp))?;
+        let slot = std::mem::replace(&mut self.slots[smallest], EMPTY);
+        self.bytes -= slot.size;
+        Some(slot)
+    }
 }
 
 /// The system allocator with a cache of freed large blocks of at most `limit` bytes in all.
@@ -126,19 +136,22 @@ impl RecyclingAlloc {
         Some(slot.ptr as *mut u8)
     }
 
-    /// Counts a block of `size` bytes as in use, first removing the oldest cached blocks until
-    /// in-use plus cached bytes stay within the high-water mark (or `out` is full); fills `out`
-    /// with them (the caller gives them back to the system) and returns how many, and whether
-    /// enough were removed.
+    /// Counts a block of `size` bytes as in use, first removing cached blocks, the smallest
+    /// first, until in-use plus cached bytes stay within the high-water mark (or `out` is full);
+    /// fills `out` with them (the caller gives them back to the system) and returns how many,
+    /// and whether enough were removed. Smallest first, because a block given back costs a page
+    /// fault per 4 KiB when it is needed again: evicting the oldest, a step's 64 MiB gradient
+    /// went back to make room for a 1 MiB request and was faulted in afresh every step (the
+    /// dynamic filter's fwd+bwd: 35 ms, 12 k faults a step).
     fn make_room(&self, size: usize, out: &mut [Slot; 8]) -> (usize, bool) {
         let mut c = self.lock();
         let bound = c.high.max(c.live + size);
         let mut n = 0;
         while c.live + c.bytes + size > bound && n < out.len() {
-            let Some(oldest) = c.pop_oldest() else {
+            let Some(smallest) = c.pop_smallest() else {
                 break;
             };
-            out[n] = oldest;
+            out[n] = smallest;
             n += 1;
         }
         let done = c.live + c.bytes + size <= bound || c.bytes == 0;
@@ -345,6 +358,28 @@ mod tests {
             assert_eq!(a.cached_bytes(), 0);
             a.dealloc(q, big);
             a.dealloc(r, small);
+        }
+    }
+
+    #[test]
+    fn making_room_gives_back_the_smallest_blocks_first() {
+        let a = RecyclingAlloc::new(256 << 20);
+        let big = Layout::from_size_align(64 << 20, 8).unwrap();
+        let small = Layout::from_size_align(1 << 20, 8).unwrap();
+        let other = Layout::from_size_align(2 << 20, 8).unwrap();
+        unsafe {
+            // 64 + 1 + 1 MiB in use at once, then all cached (the big block the oldest).
+            let (p, q, r) = (a.alloc(big), a.alloc(small), a.alloc(small));
+            a.dealloc(p, big);
+            a.dealloc(q, small);
+            a.dealloc(r, small);
+            assert_eq!(a.cached_bytes(), 66 << 20);
+            // 2 MiB that no cached block fits: the two 1 MiB blocks go back, the big one stays.
+            let s = a.alloc(other);
+            assert_eq!(a.cached_bytes(), 64 << 20);
+            assert_eq!(a.alloc(big), p, "the big block is handed out again");
+            a.dealloc(s, other);
+            a.dealloc(p, big);
         }
     }
 
