@@ -6,9 +6,11 @@
 //! the cost of writing the memory. Keeping freed blocks of at least 64 KiB in a bounded cache
 //! and handing them out again for requests of the same (rounded) size removes that cost.
 //!
-//! The cache never raises the process's peak: a request it cannot serve first gives back to the
-//! system the oldest cached blocks, as many bytes as needed to keep large blocks in use plus
-//! cached within the most that were ever in use at once. Without that rule, blocks of one size
+//! The cache never raises the process's peak of large blocks allocated: a request it cannot
+//! serve first gives back to the system cached blocks, the smallest first, as many bytes as
+//! needed to keep large blocks in use plus cached within the most that were ever in use at once.
+//! (The resident peak can still be higher than with the oldest given back first: a cached block
+//! is resident whole, a block in use may not be; benches/README.md measures both.) Without that rule, blocks of one size
 //! waiting for reuse while a step allocated others raised the peak of a 360x640 training step
 //! from 774 to 1092 MiB.
 //!
