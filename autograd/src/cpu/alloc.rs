@@ -9,10 +9,10 @@
 //! The cache never raises the process's peak of large blocks allocated: a request it cannot
 //! serve first gives back to the system cached blocks, the smallest first, as many bytes as
 //! needed to keep large blocks in use plus cached within the most that were ever in use at once.
-//! (The resident peak can still be higher than with the oldest given back first: a cached block
-//! is resident whole, a block in use may not be; benches/README.md measures both.) Without that rule, blocks of one size
-//! waiting for reuse while a step allocated others raised the peak of a 360x640 training step
-//! from 774 to 1092 MiB.
+//! Without that rule, blocks of one size waiting for reuse while a step allocated others raised
+//! the peak of a 360x640 training step from 774 to 1092 MiB. (The resident peak can still be
+//! higher than with the oldest given back first: a cached block is resident whole, a block in
+//! use may not be; benches/README.md measures both.)
 //!
 //! Libraries cannot choose the allocator; binaries opt in:
 //! ```no_run
@@ -60,24 +60,24 @@ struct Cache {
 }
 
 impl Cache {
-    /// Removes the oldest cached block, if any.
-    fn pop_oldest(&mut self) -> Option<Slot> {
-        let oldest = (0..SLOTS)
+    /// Removes the cached block with the least `key`, if any.
+    fn pop_min_by_key<K: Ord>(&mut self, key: impl Fn(&Slot) -> K) -> Option<Slot> {
+        let first = (0..SLOTS)
             .filter(|&i| self.slots[i].ptr != 0)
-            .min_by_key(|&i| self.slots[i].stamp)?;
-        let slot = std::mem::replace(&mut self.slots[oldest], EMPTY);
+            .min_by_key(|&i| key(&self.slots[i]))?;
+        let slot = std::mem::replace(&mut self.slots[first], EMPTY);
         self.bytes -= slot.size;
         Some(slot)
     }
 
+    /// Removes the oldest cached block, if any.
+    fn pop_oldest(&mut self) -> Option<Slot> {
+        self.pop_min_by_key(|s| s.stamp)
+    }
+
     /// Removes the smallest cached block (the oldest of those), if any.
     fn pop_smallest(&mut self) -> Option<Slot> {
-        let smallest = (0..SLOTS)
-            .filter(|&i| self.slots[i].ptr != 0)
-            .min_by_key(|&i| (self.slots[i].size, self.slots[i].stamp))?;
-        let slot = std::mem::replace(&mut self.slots[smallest], EMPTY);
-        self.bytes -= slot.size;
-        Some(slot)
+        self.pop_min_by_key(|s| (s.size, s.stamp))
     }
 }
 

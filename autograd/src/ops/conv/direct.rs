@@ -4,9 +4,9 @@
 //! reading it back costs as much as the GEMM itself. Here each task, a band of output rows,
 //! copies the input rows it reads into a zero-padded buffer that stays in L2, split by column
 //! phase so that a strided conv reads unit-stride rows (padded column `c` lives in phase
-//! `c % stride`, at index `c / stride`). A register block of
-//! `co` output channels by up to `xv` vectors of output pixels along a row accumulates every tap
-//! `(ci, ki, kj)`: one load per vector, one broadcast weight per channel, `co * xv` FMAs.
+//! `c % stride`, at index `c / stride`). A register block of `co` output channels by up to `xv`
+//! vectors of output pixels along a row accumulates every tap `(ci, ki, kj)`: one load per
+//! vector, one broadcast weight per channel, `co * xv` FMAs.
 //!
 //! The setup (padded copy, tap offsets, packed weights, the split into row bands) is shared; only
 //! the block differs per instruction set (`Isa`, run-time detection under `FOOTPRINTS_MAX_ISA`):
@@ -241,11 +241,11 @@ impl Layout {
         let phase_read = |p: usize| (0..g.kernel.1).any(|kj| kj * g.dilation.1 % phases == p);
         for (plane, dst) in buf.chunks_exact_mut(self.rows * self.width).enumerate() {
             let (ci, phase) = (plane / phases, plane % phases);
-            // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
-            let first = (phase + phases - pw % phases) % phases;
             if !phase_read(phase) {
                 continue;
             }
+            // Input columns `iw` with `(iw + pw) % phases == phase`, in order.
+            let first = (phase + phases - pw % phases) % phases;
             let src = &image[ci * h * wi..(ci + 1) * h * wi];
             for (r, out) in dst.chunks_exact_mut(self.width).enumerate() {
                 if !row_read(r) {
@@ -372,8 +372,8 @@ pub fn forward_f32(
     y
 }
 
-/// What one register block reads: the band's padded input, where its first tap starts, every tap's
-/// offset, and its channels' packed weights and bias.
+/// What one register block reads: the band's padded input, where its first tap starts, every
+/// tap's offset, and its channels' packed weights and bias.
 struct Rows<'a> {
     xq: &'a [f32],
     start: usize,
@@ -601,6 +601,16 @@ mod tests {
         Some(err.fold(0.0, f64::max))
     }
 
+    /// Asserts that the block of `isa` (with a bias) matches im2col + GEMM on `g`; whether it
+    /// ran (the CPU has `isa`).
+    fn matches_im2col(isa: Isa, g: &ConvGeometry, seed: u64) -> bool {
+        let err = max_error(isa, g, seed, true);
+        if let Some(err) = err {
+            assert!(err < 1e-4, "{isa:?}: max error {err} for {g:?}");
+        }
+        err.is_some()
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -636,11 +646,8 @@ mod tests {
                         else {
                             continue;
                         };
-                        if let Some(err) = max_error(isa, &g, c_out as u64 * 100 + wd as u64, true)
-                        {
-                            assert!(err < 1e-4, "{isa:?}: max error {err} for {g:?}");
-                            checked += 1;
-                        }
+                        checked +=
+                            usize::from(matches_im2col(isa, &g, c_out as u64 * 100 + wd as u64));
                     }
                 }
             }
@@ -670,10 +677,7 @@ mod tests {
                     let g = conv(2, 5, 6, (k, k), (h, 83), (s, s), (p, p), (d, d)).unwrap();
                     let layout = Layout::new(&g, g.out_hw.1.div_ceil(8), 8);
                     assert!(layout.band > 1, "{g:?}: bands of {} rows", layout.band);
-                    if let Some(err) = max_error(isa, &g, h as u64 + k as u64 * 7, true) {
-                        assert!(err < 1e-4, "{isa:?}: max error {err} for {g:?}");
-                        checked += 1;
-                    }
+                    checked += usize::from(matches_im2col(isa, &g, h as u64 + k as u64 * 7));
                 }
             }
         }
@@ -687,9 +691,7 @@ mod tests {
     fn few_channel_blocks_handle_deep_inputs() {
         for c_out in [1, 2, 3] {
             let g = conv(1, 130, c_out, (3, 3), (11, 45), (1, 1), (1, 1), (1, 1)).unwrap();
-            if let Some(err) = max_error(Isa::Avx2, &g, c_out as u64, true) {
-                assert!(err < 1e-4, "max error {err} for {g:?}");
-            }
+            matches_im2col(Isa::Avx2, &g, c_out as u64);
         }
     }
 
