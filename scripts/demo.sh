@@ -4,9 +4,10 @@
 # (footprints only), a validation world (only to choose the checkpoint) and a testing world
 # (the reported scores). Trains GFL4 from footprints alone for a bounded time (settings beyond
 # the flags in scripts/demo.toml: L_ce weighted 5, 450-step epochs, the learning rate halved
-# after the second and third), then scores `model_best` on the testing world beside the
-# footprint-mask, geometry (Warthog slope limit) and row-only baselines, and draws four testing
-# frames (RGB, footprint, prediction, ground truth) to eval/frames.png.
+# after the second and third, metric surface-normal targets), then scores `model_best` on the
+# testing world beside the footprint-mask, geometry (Warthog slope limit) and row-only
+# baselines, and draws four testing frames (RGB, footprint, prediction, ground truth) to
+# eval/frames.png.
 # Usage: bash scripts/demo.sh [OUT_DIR] [TRAIN_MINUTES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,7 +36,8 @@ for spec in "training 1,9,10 $frames" "validation 2 $((frames / 3))" "testing 3 
     echo "$seeds" > "$out/world/$split.done"
   fi
 done
-# Two departures from the reference, both measured in docs/world.md and README.md:
+# Two departures from the reference, both measured in docs/world.md and README.md (a third,
+# the normal targets, is in scripts/demo.toml):
 # - the world is hilly: footprints sit 1.25 m below each future pose (the ground actually
 #   driven), not on the reference's flat plane below the current one, which leaves the ground
 #   over crests;

@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use ftfoot::data::{
-    DataConfig, FootprintHeights, FrameSource, OrfdConfig, OrfdDataset, RellisConfig,
-    RellisDataset, Source,
+    DataConfig, FootprintHeights, FrameSource, NormalConfig, NormalTargets, OrfdConfig,
+    OrfdDataset, RellisConfig, RellisDataset, Source,
 };
 use ftfoot::world::{generate, GenerateConfig, Layout};
 
@@ -90,6 +90,45 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
         "traversable footprint pixels: {:.1}% flat, {:.1}% below the poses",
         100.0 * flat,
         100.0 * poses
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn metric_normal_targets_are_camera_space_and_cached_apart() {
+    let out = temp_dir("metric-normals");
+    generate(&small(Layout::Orfd, 4), &out, &|_| {}).unwrap();
+    let open = |normal_targets| {
+        let data = DataConfig {
+            root: out.clone(),
+            height: 90,
+            width: 160,
+            normal_targets,
+            ..DataConfig::default()
+        };
+        match Source::open(&data, "training", false).unwrap() {
+            Source::Orfd(ds) => ds,
+            _ => panic!("an ORFD source"),
+        }
+    };
+    // The reference's normals first, so that their cache files exist when the metric ones are
+    // asked for.
+    let reference = open(NormalTargets::Reference).normals(0).unwrap();
+    let metric_ds = open(NormalTargets::Metric);
+    let metric = metric_ds.normals(0).unwrap();
+    assert_eq!(
+        metric,
+        metric_ds.normals_with(0, &NormalConfig::metric()).unwrap()
+    );
+    assert!(metric.len() > 100, "only {} metric normals", metric.len());
+    assert_ne!(metric, reference);
+    // The camera looks 6 deg down at mostly gentle ground: metric normals point up the image
+    // (n_row near -1) for most measured pixels.
+    let up = metric.iter().filter(|p| p.normal[0] < -0.8).count();
+    assert!(
+        up * 2 > metric.len(),
+        "{up} of {} metric normals point up",
+        metric.len()
     );
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -47,5 +47,5 @@ pub use preprocess::normals::{
 pub use preprocess::resize::Filter;
 pub use sample::{build_sample, Sample, SampleConfig};
 pub use source::{
-    DataConfig, DatasetLayout, FootprintHeights, MetricGeometry, Source, Supervision,
+    DataConfig, DatasetLayout, FootprintHeights, MetricGeometry, NormalTargets, Source, Supervision,
 };

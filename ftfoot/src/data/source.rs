@@ -35,6 +35,20 @@ pub enum FootprintHeights {
     Poses,
 }
 
+/// The space the surface-normal targets of L_sn are estimated in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormalTargets {
+    /// The reference's pseudo cloud (row/100, col/100, scaled depth): a plane fitted there
+    /// mixes pixel distance with depth, so the same slope gives a different normal at each
+    /// range and row.
+    #[default]
+    Reference,
+    /// Camera space in metres (the paper's surface normals): a slope reads the same at every
+    /// range.
+    Metric,
+}
+
 /// What the footprint cross-entropy L_ce is trained against.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -75,6 +89,8 @@ pub struct DataConfig {
     pub negate_flipped_normals: bool,
     /// ORFD: where the footprint template sits in height.
     pub footprint_heights: FootprintHeights,
+    /// The space of the surface-normal targets.
+    pub normal_targets: NormalTargets,
     /// RELLIS-3D: keep only the reference's frame windows of sequences 00000-00004
     /// ([`crate::data::datasets::rellis::REFERENCE_WINDOWS`]); the ends of its sequences
     /// have no footprint.
@@ -109,6 +125,7 @@ impl Default for DataConfig {
             skip_bad_frames: false,
             negate_flipped_normals: false,
             footprint_heights: FootprintHeights::Flat,
+            normal_targets: NormalTargets::Reference,
             reference_windows: false,
             val_frames: 0,
             val_footprint_frames_only: false,
@@ -195,6 +212,9 @@ impl Source {
                 c.sample.flip_probability = flip_probability;
                 c.sample.depth_scale = cfg.depth_scale.unwrap_or(DepthScale::ORFD);
                 c.skip_bad_frames = cfg.skip_bad_frames;
+                if cfg.normal_targets == NormalTargets::Metric {
+                    c.normals = NormalConfig::metric();
+                }
                 if let (FootprintHeights::Poses, Some(f)) =
                     (cfg.footprint_heights, c.footprint.as_mut())
                 {
@@ -226,6 +246,9 @@ impl Source {
                 }
                 c.sequences = rellis_sequences(split).map(String::from).collect();
                 c.reference_windows = cfg.reference_windows;
+                if cfg.normal_targets == NormalTargets::Metric {
+                    c.normals = NormalConfig::metric();
+                }
                 c.max_frames = serving.max_frames;
                 c.skip_bad_frames = cfg.skip_bad_frames;
                 Ok(Source::Rellis(RellisDataset::open(&cfg.root, c)?))
