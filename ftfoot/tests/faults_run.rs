@@ -148,7 +148,7 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
     let base = world("config");
     let out = base.join("run");
     let config = base.join("c.toml");
-    let cases: [(&str, &[&str]); 8] = [
+    let cases: [(&str, &[&str]); 9] = [
         (
             "[data]\nskip_bad_frame = true\n",
             &[
@@ -170,6 +170,10 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
         ),
         ("[optim]\nlr = 0.0\n", &["optim.lr"]),
         ("[model]\ndropout = 1.5\n", &["model.dropout"]),
+        (
+            "[data]\nfootprint_width_m = 0.0\n",
+            &["data.footprint_width_m", "0"],
+        ),
     ];
     for (text, needles) in cases {
         write(&config, text);

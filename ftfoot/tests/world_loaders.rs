@@ -15,11 +15,17 @@ fn small(layout: Layout, frames: usize) -> GenerateConfig {
 
 /// The ORFD training split under `root` at 90x160, footprints 1.25 m below each future pose.
 fn training_below_poses(root: &Path) -> OrfdDataset {
+    training_below_poses_width(root, None)
+}
+
+/// As [`training_below_poses`], with footprints `width` metres wide (`None`: the 0.5 m disk).
+fn training_below_poses_width(root: &Path, footprint_width_m: Option<f64>) -> OrfdDataset {
     let data = DataConfig {
         root: root.to_path_buf(),
         height: 90,
         width: 160,
         footprint_heights: FootprintHeights::Poses,
+        footprint_width_m,
         ..DataConfig::default()
     };
     match Source::open(&data, "training", false).unwrap() {
@@ -66,7 +72,7 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
 
     // Footprints land on traversable ground: the reference's flat plane mostly, the template
     // below each future pose (for hilly ground) nearly always, and never less often.
-    let on_traversable = |ds: &OrfdDataset| {
+    let count = |ds: &OrfdDataset| {
         let (mut foot, mut on_ground) = (0usize, 0usize);
         for i in 0..ds.len() {
             let (Some(f), Some(truth)) = (ds.footprint(i).unwrap(), ds.freespace(i).unwrap())
@@ -81,15 +87,23 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
             }
         }
         assert!(foot > 500, "only {foot} footprint pixels");
-        on_ground as f64 / foot as f64
+        (foot, on_ground as f64 / foot as f64)
     };
-    let flat = on_traversable(&ds);
-    let poses = on_traversable(&training_below_poses(&out));
+    let (_, flat) = count(&ds);
+    let (disk_pixels, poses) = count(&training_below_poses(&out));
     assert!(
         flat >= 0.6 && poses >= 0.95 && poses >= flat,
         "traversable footprint pixels: {:.1}% flat, {:.1}% below the poses",
         100.0 * flat,
         100.0 * poses
+    );
+    // As wide as the Warthog (1.38 m, 2.8 times the disk): more pixels, still on the ground
+    // the route keeps clear around the platform.
+    let (wide_pixels, wide) = count(&training_below_poses_width(&out, Some(1.38)));
+    assert!(
+        wide_pixels > 2 * disk_pixels && wide >= 0.95,
+        "{wide_pixels} wide footprint pixels against {disk_pixels}, {:.1}% traversable",
+        100.0 * wide
     );
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::Vector3;
 
 use crate::data::preprocess::depth::{Collision, DepthScale};
+use crate::data::preprocess::footprint::{FootprintConfig, HorizontalAxis, PlatformWidth};
 use crate::data::preprocess::normals::{NormalConfig, NormalPoint};
 use crate::data::{
     DepthImage, FrameSource, OrfdConfig, OrfdDataset, RellisConfig, RellisDataset, Sample,
@@ -91,6 +92,10 @@ pub struct DataConfig {
     pub footprint_heights: FootprintHeights,
     /// The space of the surface-normal targets.
     pub normal_targets: NormalTargets,
+    /// Footprints as a rectangle this many metres wide across the direction of travel (the
+    /// platform's width) instead of the reference's 0.5 m disk; `None`: the disk.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub footprint_width_m: Option<f64>,
     /// RELLIS-3D: keep only the reference's frame windows of sequences 00000-00004
     /// ([`crate::data::datasets::rellis::REFERENCE_WINDOWS`]); the ends of its sequences
     /// have no footprint.
@@ -126,6 +131,7 @@ impl Default for DataConfig {
             negate_flipped_normals: false,
             footprint_heights: FootprintHeights::Flat,
             normal_targets: NormalTargets::Reference,
+            footprint_width_m: None,
             reference_windows: false,
             val_frames: 0,
             val_footprint_frames_only: false,
@@ -133,6 +139,20 @@ impl Default for DataConfig {
             depth_scale: None,
             supervision: Supervision::Footprint,
         }
+    }
+}
+
+/// Applies `cfg.footprint_width_m` to a layout's footprint settings.
+fn widen_footprint(
+    footprint: Option<&mut FootprintConfig>,
+    cfg: &DataConfig,
+    lateral_axis: HorizontalAxis,
+) {
+    if let (Some(f), Some(width)) = (footprint, cfg.footprint_width_m) {
+        f.platform = Some(PlatformWidth {
+            width,
+            lateral_axis,
+        });
     }
 }
 
@@ -215,6 +235,8 @@ impl Source {
                 if cfg.normal_targets == NormalTargets::Metric {
                     c.normals = NormalConfig::metric();
                 }
+                // ORFD's LiDAR looks along +y, so x is sideways.
+                widen_footprint(c.footprint.as_mut(), cfg, HorizontalAxis::X);
                 if let (FootprintHeights::Poses, Some(f)) =
                     (cfg.footprint_heights, c.footprint.as_mut())
                 {
@@ -249,6 +271,8 @@ impl Source {
                 if cfg.normal_targets == NormalTargets::Metric {
                     c.normals = NormalConfig::metric();
                 }
+                // The Ouster's x axis points backwards, so y is sideways.
+                widen_footprint(c.footprint.as_mut(), cfg, HorizontalAxis::Y);
                 c.max_frames = serving.max_frames;
                 c.skip_bad_frames = cfg.skip_bad_frames;
                 Ok(Source::Rellis(RellisDataset::open(&cfg.root, c)?))

@@ -172,10 +172,13 @@ impl TrainConfig {
                 m.dropout
             ));
         }
-        let positive = [
+        let mut positive = vec![
             ("optim.lr", self.optim.lr),
             ("optim.gamma", self.optim.gamma),
         ];
+        if let Some(width) = self.data.footprint_width_m {
+            positive.push(("data.footprint_width_m", width));
+        }
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{key} must be a positive number, got {v}"));
