@@ -13,13 +13,9 @@ fn small(layout: Layout, frames: usize) -> GenerateConfig {
     GenerateConfig::small(layout, frames, 3, 80.0)
 }
 
-/// The ORFD training split under `root` at 90x160, footprints 1.25 m below each future pose.
-fn training_below_poses(root: &Path) -> OrfdDataset {
-    training_below_poses_width(root, None)
-}
-
-/// As [`training_below_poses`], with footprints `width` metres wide (`None`: the 0.5 m disk).
-fn training_below_poses_width(root: &Path, footprint_width_m: Option<f64>) -> OrfdDataset {
+/// The ORFD training split under `root` at 90x160, footprints 1.25 m below each future pose,
+/// `footprint_width_m` wide (`None`: the 0.5 m disk).
+fn training_below_poses(root: &Path, footprint_width_m: Option<f64>) -> OrfdDataset {
     let data = DataConfig {
         root: root.to_path_buf(),
         height: 90,
@@ -90,7 +86,7 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
         (foot, on_ground as f64 / foot as f64)
     };
     let (_, flat) = count(&ds);
-    let (disk_pixels, poses) = count(&training_below_poses(&out));
+    let (disk_pixels, poses) = count(&training_below_poses(&out, None));
     assert!(
         flat >= 0.6 && poses >= 0.95 && poses >= flat,
         "traversable footprint pixels: {:.1}% flat, {:.1}% below the poses",
@@ -99,7 +95,7 @@ fn orfd_loader_reads_the_world_and_footprints_land_on_traversable_ground() {
     );
     // As wide as the Warthog (1.38 m, 2.8 times the disk): more pixels, still on the ground
     // the route keeps clear around the platform.
-    let (wide_pixels, wide) = count(&training_below_poses_width(&out, Some(1.38)));
+    let (wide_pixels, wide) = count(&training_below_poses(&out, Some(1.38)));
     assert!(
         wide_pixels > 2 * disk_pixels && wide >= 0.95,
         "{wide_pixels} wide footprint pixels against {disk_pixels}, {:.1}% traversable",
@@ -186,7 +182,7 @@ fn an_orfd_split_holds_drives_on_several_maps() {
     generate(&drive(1, 0), &alone_1, &|_| {}).unwrap();
     generate(&drive(2, 0), &alone_2, &|_| {}).unwrap();
 
-    let [both, one_1, one_2] = [&merged, &alone_1, &alone_2].map(|r| training_below_poses(r));
+    let [both, one_1, one_2] = [&merged, &alone_1, &alone_2].map(|r| training_below_poses(r, None));
     assert_eq!((both.len(), one_1.len(), one_2.len()), (24, 12, 12));
     assert!(
         both.report().problems.is_empty(),

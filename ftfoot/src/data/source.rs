@@ -142,12 +142,17 @@ impl Default for DataConfig {
     }
 }
 
-/// Applies `cfg.footprint_width_m` to a layout's footprint settings.
-fn widen_footprint(
-    footprint: Option<&mut FootprintConfig>,
+/// Applies the label options both layouts share (`normal_targets`, `footprint_width_m`) to a
+/// layout's normal and footprint settings; `lateral_axis` is its LiDAR's sideways axis.
+fn apply_label_options(
     cfg: &DataConfig,
+    normals: &mut NormalConfig,
+    footprint: Option<&mut FootprintConfig>,
     lateral_axis: HorizontalAxis,
 ) {
+    if cfg.normal_targets == NormalTargets::Metric {
+        *normals = NormalConfig::metric();
+    }
     if let (Some(f), Some(width)) = (footprint, cfg.footprint_width_m) {
         f.platform = Some(PlatformWidth {
             width,
@@ -232,11 +237,8 @@ impl Source {
                 c.sample.flip_probability = flip_probability;
                 c.sample.depth_scale = cfg.depth_scale.unwrap_or(DepthScale::ORFD);
                 c.skip_bad_frames = cfg.skip_bad_frames;
-                if cfg.normal_targets == NormalTargets::Metric {
-                    c.normals = NormalConfig::metric();
-                }
                 // ORFD's LiDAR looks along +y, so x is sideways.
-                widen_footprint(c.footprint.as_mut(), cfg, HorizontalAxis::X);
+                apply_label_options(cfg, &mut c.normals, c.footprint.as_mut(), HorizontalAxis::X);
                 if let (FootprintHeights::Poses, Some(f)) =
                     (cfg.footprint_heights, c.footprint.as_mut())
                 {
@@ -268,11 +270,8 @@ impl Source {
                 }
                 c.sequences = rellis_sequences(split).map(String::from).collect();
                 c.reference_windows = cfg.reference_windows;
-                if cfg.normal_targets == NormalTargets::Metric {
-                    c.normals = NormalConfig::metric();
-                }
                 // The Ouster's x axis points backwards, so y is sideways.
-                widen_footprint(c.footprint.as_mut(), cfg, HorizontalAxis::Y);
+                apply_label_options(cfg, &mut c.normals, c.footprint.as_mut(), HorizontalAxis::Y);
                 c.max_frames = serving.max_frames;
                 c.skip_bad_frames = cfg.skip_bad_frames;
                 Ok(Source::Rellis(RellisDataset::open(&cfg.root, c)?))
