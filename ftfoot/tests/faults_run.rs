@@ -148,7 +148,7 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
     let base = world("config");
     let out = base.join("run");
     let config = base.join("c.toml");
-    let cases: [(&str, &[&str]); 9] = [
+    let cases: [(&str, &[&str]); 10] = [
         (
             "[data]\nskip_bad_frame = true\n",
             &[
@@ -173,6 +173,10 @@ fn configs_with_typos_or_impossible_values_are_refused_by_key() {
         (
             "[data]\nfootprint_width_m = 0.0\n",
             &["data.footprint_width_m", "0"],
+        ),
+        (
+            "[optim]\nclip_grad_norm = -1.0\n",
+            &["optim.clip_grad_norm", "-1"],
         ),
     ];
     for (text, needles) in cases {

@@ -73,6 +73,18 @@ fn a_short_run_logs_checkpoints_reproduces_and_resumes() {
         2
     );
     assert!(log.contains("grad_norms") && log.contains("guide1"));
+    // Each step logs the gradients' total norm: the modules' norms taken together.
+    for line in log.lines().filter(|l| l.contains("\"kind\":\"step\"")) {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let total = v["grad_norm"].as_f64().unwrap();
+        let modules = v["grad_norms"].as_object().unwrap().values();
+        let by_module = modules.map(|n| n.as_f64().unwrap().powi(2)).sum::<f64>();
+        assert!(
+            total > 0.0 && (total - by_module.sqrt()).abs() <= 1e-9 * total,
+            "{total} against {}",
+            by_module.sqrt()
+        );
+    }
 
     // Same seed and data: the same loss curve.
     let b = config(&root, base.join("b"));
@@ -93,6 +105,15 @@ fn a_short_run_logs_checkpoints_reproduces_and_resumes() {
     };
     train(&straight, true).unwrap();
     assert_eq!(step_losses(&b.out), step_losses(&straight.out));
+
+    // Clipped to a tiny norm: the first step (same weights) loses the same, the later ones
+    // (other updates) do not.
+    let mut clipped = config(&root, base.join("e"));
+    clipped.optim.clip_grad_norm = Some(1e-3);
+    train(&clipped, true).unwrap();
+    let (plain, small) = (step_losses(&a.out), step_losses(&clipped.out));
+    assert_eq!(plain[0], small[0]);
+    assert_ne!(plain[1..], small[1..]);
 
     // A config that cannot work is refused before anything runs.
     let bad = TrainConfig {

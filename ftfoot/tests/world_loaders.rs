@@ -165,6 +165,10 @@ fn rellis_loader_reads_the_world() {
         .footprint
         .as_ref()
         .is_some_and(|f| f.iter().any(|v| *v > 0)));
+    // The loader caches beside the root, in `<root>-custom`, as the reference does.
+    let mut cache = out.clone().into_os_string();
+    cache.push("-custom");
+    std::fs::remove_dir_all(&cache).unwrap();
     std::fs::remove_dir_all(&out).unwrap();
 }
 

@@ -153,3 +153,67 @@ fn bad_settings_and_gradient_shapes_are_errors() {
     let mut opt = Optimizer::single_group(Rule::adam(), &m, 0.1, 0.0).unwrap();
     assert!(opt.update(&m.w, &Tensor::zeros(&[4, 3])).is_err());
 }
+
+/// `Two` with its gradients under `L = sum(cw * w) + sum(cb * b)`: `dL/dw = cw`, `dL/db = cb`.
+fn two_with_gradients(cw: &[f64], cb: &[f64]) -> (Two<f64>, autograd::Gradients<f64>) {
+    let m = Two::<f64> {
+        w: Param::new(Tensor::ones(&[3, 4])),
+        b: Param::new(Tensor::ones(&[4])),
+    };
+    let tape = autograd::Tape::<f64>::new();
+    let lw =
+        m.w.on(&tape)
+            .mul(&tensor(cw, &[3, 4]))
+            .unwrap()
+            .sum()
+            .unwrap();
+    let lb = m.b.on(&tape).mul(&tensor(cb, &[4])).unwrap().sum().unwrap();
+    let grads = tape.backward(&lw.add(&lb).unwrap()).unwrap();
+    (m, grads)
+}
+
+#[test]
+fn clipping_measures_the_total_norm_and_scales_every_gradient_alike() {
+    let cw: Vec<f64> = (0..12).map(|i| i as f64 - 5.5).collect();
+    let cb = [3.0, -1.0, 0.5, 2.0];
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (m, grads) = two_with_gradients(&cw, &cb);
+    let sgd = Rule::Sgd {
+        momentum: 0.0,
+        dampening: 0.0,
+        nesterov: false,
+    };
+    // The norm covers the parameters the optimizer updates, and only those.
+    let mut both = Optimizer::single_group(sgd, &m, 0.1, 0.0).unwrap();
+    let total = (norm(&cw).powi(2) + norm(&cb).powi(2)).sqrt();
+    assert!((both.grad_norm(&m, &grads) - total).abs() < 1e-12);
+    let settings = [GroupSettings {
+        lr: 0.1,
+        weight_decay: 0.0,
+    }];
+    let w_only = Optimizer::new(sgd, &m, &settings, |n, _| (n == "w").then_some(0)).unwrap();
+    assert!((w_only.grad_norm(&m, &grads) - norm(&cw)).abs() < 1e-12);
+
+    // Clipped to 2: every gradient scaled by 2 / (norm + 1e-6), and the applied step has
+    // norm 2 (SGD moves each parameter by lr times its scaled gradient).
+    let factor = layers::optim::clip_factor(total, 2.0);
+    assert!((factor - 2.0 / (total + 1e-6)).abs() < 1e-15);
+    both.step_scaled(&m, &grads, factor).unwrap();
+    let moved: Vec<f64> = [&m.w, &m.b]
+        .iter()
+        .flat_map(|p| {
+            p.value()
+                .data()
+                .iter()
+                .map(|v| (1.0 - v) / 0.1)
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let expected: Vec<f64> = cw.iter().chain(&cb).map(|g| g * factor).collect();
+    for (a, b) in moved.iter().zip(&expected) {
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+    assert!((norm(&moved) - 2.0).abs() < 1e-5);
+    // A norm within the bound is left alone.
+    assert_eq!(layers::optim::clip_factor(total, 2.0 * total), 1.0);
+}

@@ -20,6 +20,11 @@ pub struct OptimConfig {
     /// MultiStepLR milestones (epochs) and factor.
     pub milestones: Vec<usize>,
     pub gamma: f64,
+    /// Clip the gradients to this total L2 norm before each step (`clip_grad_norm_`); the
+    /// reference does not clip. With batch 1, one frame's large gradient otherwise moves every
+    /// weight a few learning rates at once through Adam's moments.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_grad_norm: Option<f64>,
 }
 
 impl Default for OptimConfig {
@@ -29,6 +34,7 @@ impl Default for OptimConfig {
             weight_decay: 0.05,
             milestones: vec![5, 10, 20],
             gamma: 0.5,
+            clip_grad_norm: None,
         }
     }
 }
@@ -178,6 +184,9 @@ impl TrainConfig {
         ];
         if let Some(width) = self.data.footprint_width_m {
             positive.push(("data.footprint_width_m", width));
+        }
+        if let Some(norm) = self.optim.clip_grad_norm {
+            positive.push(("optim.clip_grad_norm", norm));
         }
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -47,6 +47,7 @@ impl Preset {
             weight_decay: 0.05,
             milestones: vec![5, 10, 20],
             gamma: 0.5,
+            clip_grad_norm: None,
         };
         let data = DataConfig {
             height: 360,

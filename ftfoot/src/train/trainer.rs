@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use autograd::Tape;
 use indicatif::{ProgressBar, ProgressStyle};
-use layers::optim::{Optimizer, Schedule};
+use layers::optim::{clip_factor, Optimizer, Schedule};
 use layers::Module;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -103,6 +103,8 @@ struct Trainer<'a> {
 /// What one optimizer step measured.
 struct Stepped {
     values: LossValues,
+    /// The gradients' total L2 norm, before any clipping.
+    grad_norm: f64,
     transform: Transform,
     grad_norms: Option<std::collections::BTreeMap<String, f64>>,
 }
@@ -272,6 +274,7 @@ impl<'a> Trainer<'a> {
             pending.clear();
             let Stepped {
                 values,
+                grad_norm,
                 transform,
                 grad_norms,
             } = self.optimize(&batch, epoch, sums.count)?;
@@ -284,7 +287,7 @@ impl<'a> Trainer<'a> {
             bar.inc(batch.names.len() as u64);
             let mut record = json!({
                 "kind": "step", "epoch": epoch, "step": self.step, "lr": lr,
-                "loss": values, "transform": transform, "samples_per_s": rate,
+                "loss": values, "grad_norm": grad_norm, "transform": transform, "samples_per_s": rate,
                 "frames": batch.names,
             });
             if let Some(n) = grad_norms {
@@ -330,7 +333,12 @@ impl<'a> Trainer<'a> {
         let grad_norms = cfg
             .log_gradient_norms
             .then(|| log::gradient_norms(&self.model, &grads));
-        self.optimizer.step(&self.model, &grads)?;
+        let grad_norm = self.optimizer.grad_norm(&self.model, &grads);
+        let factor = cfg
+            .optim
+            .clip_grad_norm
+            .map_or(1.0, |max| clip_factor(grad_norm, max));
+        self.optimizer.step_scaled(&self.model, &grads, factor)?;
         // A step can turn the weights non-finite with a finite loss (a huge gradient): caught
         // here, before any checkpoint could hold them.
         if let Some((name, value)) = first_non_finite_parameter(&self.model) {
@@ -340,6 +348,7 @@ impl<'a> Trainer<'a> {
         self.step += 1;
         Ok(Stepped {
             values,
+            grad_norm,
             transform,
             grad_norms,
         })

@@ -1,8 +1,9 @@
 //! Optimizers (SGD with momentum/Nesterov/weight decay, Adam, AdamW) over parameter groups,
-//! and learning-rate schedules, following PyTorch's update rules exactly.
+//! gradient clipping by total norm, and learning-rate schedules, following PyTorch's update
+//! rules exactly.
 
 mod optimizer;
 mod schedule;
 
-pub use optimizer::{GroupSettings, Optimizer, ParamGroup, ParamState, Rule};
+pub use optimizer::{clip_factor, GroupSettings, Optimizer, ParamGroup, ParamState, Rule};
 pub use schedule::Schedule;

@@ -14,6 +14,12 @@ use serde::{Deserialize, Serialize};
 use crate::module::{Module, Param};
 use crate::{Error, Result};
 
+/// The factor `clip_grad_norm_` scales gradients of total norm `norm` by so that their norm
+/// is at most `max_norm`: `max_norm / (norm + 1e-6)`, capped at 1 (no gradient is scaled up).
+pub fn clip_factor(norm: f64, max_norm: f64) -> f64 {
+    (max_norm / (norm + 1e-6)).min(1.0)
+}
+
 /// The update rule and its hyperparameters.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Rule {
@@ -255,12 +261,42 @@ impl<T: Float> Optimizer<T> {
     /// Applies one update to every parameter of `module` that belongs to a group and has a
     /// gradient in `grads`.
     pub fn step(&mut self, module: &dyn Module<T>, grads: &Gradients<T>) -> Result<()> {
+        self.step_scaled(module, grads, 1.0)
+    }
+
+    /// `step` with every gradient multiplied by `factor` first: gradient clipping, with the
+    /// factor of [`clip_factor`].
+    pub fn step_scaled(
+        &mut self,
+        module: &dyn Module<T>,
+        grads: &Gradients<T>,
+        factor: f64,
+    ) -> Result<()> {
         for (_, p) in module.named_parameters() {
             if let Some(g) = grads.param(p.id()) {
-                self.update(p, g)?;
+                match factor == 1.0 {
+                    true => self.update(p, g)?,
+                    false => self.update(p, &g.mul_scalar(factor)?)?,
+                }
             }
         }
         Ok(())
+    }
+
+    /// The L2 norm of all the gradients `step` would apply (those of the parameters in a
+    /// group), taken together: what `torch.nn.utils.clip_grad_norm_` measures over the
+    /// optimizer's parameters.
+    pub fn grad_norm(&self, module: &dyn Module<T>, grads: &Gradients<T>) -> f64 {
+        let mut sum = 0.0;
+        for (_, p) in module.named_parameters() {
+            if !self.group_of.contains_key(&p.id()) {
+                continue;
+            }
+            if let Some(g) = grads.param(p.id()) {
+                sum += g.data().iter().map(|v| v.to_f64().powi(2)).sum::<f64>();
+            }
+        }
+        sum.sqrt()
     }
 
     /// Applies one update to `p` with gradient `grad` (no-op for parameters in no group).
