@@ -273,11 +273,13 @@ impl<T: Float> Optimizer<T> {
         factor: f64,
     ) -> Result<()> {
         for (_, p) in module.named_parameters() {
-            if let Some(g) = grads.param(p.id()) {
-                match factor == 1.0 {
-                    true => self.update(p, g)?,
-                    false => self.update(p, &g.mul_scalar(factor)?)?,
-                }
+            let Some(g) = grads.param(p.id()) else {
+                continue;
+            };
+            if factor == 1.0 {
+                self.update(p, g)?;
+            } else {
+                self.update(p, &g.mul_scalar(factor)?)?;
             }
         }
         Ok(())
